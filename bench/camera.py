@@ -1,0 +1,49 @@
+"""The fixed top-down camera: intrinsics and pose, in OpenCV conventions.
+
+Pixel (u, v): u to the right, v down, integer u at the centre of column u. Camera frame:
+x right, y down, z forward (into the scene). `pose` is world-from-camera (4x4).
+The camera sits at (0, 0, height) above the table centre and looks straight down; image
+right is world +x and image down is world -y.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    # 0.7 m and 45 degrees see 58 cm of table: the largest YCB object (the pitcher, 24 cm)
+    # fits wherever it settles; 320 px gives ~1.8 mm per pixel at the table.
+    height: float = 0.7
+    fovy_deg: float = 45.0
+    width: int = 320
+    image_height: int = 320
+
+    @property
+    def K(self) -> np.ndarray:
+        f = 0.5 * self.image_height / math.tan(math.radians(self.fovy_deg) / 2)
+        return np.array([[f, 0.0, (self.width - 1) / 2], [0.0, f, (self.image_height - 1) / 2], [0, 0, 1.0]])
+
+    @property
+    def pose(self) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = np.diag([1.0, -1.0, -1.0])
+        T[:3, 3] = (0.0, 0.0, self.height)
+        return T
+
+
+def pixel_to_world(u: float, v: float, depth: float, K: np.ndarray, cam_pose: np.ndarray) -> np.ndarray:
+    """Back-project pixel (u, v) at z-depth `depth` (metres) to a world point."""
+    p_cam = np.array([(u - K[0, 2]) * depth / K[0, 0], (v - K[1, 2]) * depth / K[1, 1], depth])
+    return cam_pose[:3, :3] @ p_cam + cam_pose[:3, 3]
+
+
+def world_to_pixel(p_world: np.ndarray, K: np.ndarray, cam_pose: np.ndarray) -> tuple[float, float, float]:
+    """Project a world point; returns (u, v, z-depth)."""
+    R, t = cam_pose[:3, :3], cam_pose[:3, 3]
+    p = R.T @ (np.asarray(p_world, dtype=float) - t)
+    return float(K[0, 0] * p[0] / p[2] + K[0, 2]), float(K[1, 1] * p[1] / p[2] + K[1, 2]), float(p[2])

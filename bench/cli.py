@@ -1,0 +1,103 @@
+"""`bench` command line. Every user-facing error is one line on stderr and a non-zero exit."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from bench.errors import BenchError
+
+
+def _objects(args: argparse.Namespace) -> int:
+    from bench.objects.asset import build_object
+    from bench.objects.sets import resolve_set
+
+    specs = resolve_set(args.set, unitless=args.unitless)
+    if args.limit:
+        specs = specs[: args.limit]
+    rejected = 0
+    print(f"{'id':40s} {'size (cm)':>20s} {'mass (g)':>9s} {'hulls':>5s}  status")
+    for spec in specs:
+        try:
+            obj = build_object(spec)
+        except BenchError as exc:
+            rejected += 1
+            print(f"{spec.id:40s} {'-':>20s} {'-':>9s} {'-':>5s}  rejected: {getattr(exc, 'problem', exc)}")
+            continue
+        size = "x".join(f"{e * 100:.1f}" for e in obj.extents)
+        status = f"ok ({obj.decomposition}, {obj.decomposition_source})"
+        if obj.repairs:
+            status += "; repaired: " + "; ".join(obj.repairs)
+        print(f"{spec.id:40s} {size:>20s} {obj.mass.mass * 1000:9.0f} {len(obj.hulls):5d}  {status}")
+    print(f"{len(specs)} objects, {len(specs) - rejected} usable, {rejected} rejected", file=sys.stderr)
+    return 0
+
+
+def _scene(args: argparse.Namespace) -> int:
+    from bench.scene_io import write_scene
+
+    paths = write_scene(args.objects, args.object, args.seed, Path(args.out), unitless=args.unitless)
+    for p in paths:
+        print(p)
+    return 0
+
+
+def _assets(args: argparse.Namespace) -> int:
+    from bench.objects.sets import resolve_set
+    from bench.objects.ship import ship_decompositions
+
+    specs = resolve_set(args.objects)
+    if args.limit:
+        specs = specs[: args.limit]
+    results = ship_decompositions(specs, workers=args.workers)
+    print(json.dumps(results, indent=1))
+    return 0
+
+
+def _add_set_args(p: argparse.ArgumentParser, positional: bool = False) -> None:
+    if positional:
+        p.add_argument("set", nargs="?", default="ycb", help="set name (ycb, random, shapes) or a folder of meshes")
+    else:
+        p.add_argument("--objects", default="ycb", help="set name (ycb, random, shapes) or a folder of meshes")
+    p.add_argument("--unitless", action=argparse.BooleanOptionalAction, default=None,
+                   help="rescale a folder's meshes with the unitless rule (default for folders) or trust metres")
+
+
+COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {
+    "objects": (_objects, "list an object set: id, size, mass, hull count, status"),
+    "scene": (_scene, "render one scene's observation in Jacquard's file naming"),
+    "assets": (_assets, "decompose a set with CoACD into assets/ (what ships with the project)"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bench", description="graspbench: simulated grasp trials in MuJoCo")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("objects", help=COMMANDS["objects"][1])
+    _add_set_args(p, positional=True)
+    p.add_argument("--limit", type=int, default=0)
+    p = sub.add_parser("scene", help=COMMANDS["scene"][1])
+    _add_set_args(p)
+    p.add_argument("--object", required=True)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True)
+    p = sub.add_parser("assets", help=COMMANDS["assets"][1])
+    p.add_argument("--objects", default="ycb")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--limit", type=int, default=0)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command][0](args)
+    except BenchError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130

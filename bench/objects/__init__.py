@@ -1,0 +1,1 @@
+"""Object sets and the mesh -> simulation-ready object pipeline."""

@@ -1,0 +1,108 @@
+"""Turn an ObjectSpec into a simulation-ready object: mesh, hulls, mass properties."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from bench.errors import MeshError
+from bench.objects.decompose import DecompConfig, Decomposition, decompose
+from bench.objects.mesh_io import load_mesh
+from bench.objects.normalize import MassProperties, NormalizeConfig, check_size, mass_properties, unitless_scale
+from bench.objects.sets import ObjectSpec
+from bench.objects.shapes import SHAPES
+
+# Decompositions of the default set, produced by `make assets` (bench assets).
+SHIPPED_DECOMPOSITIONS = Path(__file__).resolve().parents[2] / "assets" / "decompositions"
+
+
+@dataclass
+class SimObject:
+    spec: ObjectSpec
+    mesh: trimesh.Trimesh  # visual mesh, metres, bounding-box centre at the origin
+    hulls: list[np.ndarray]  # collision hull vertices in the same frame
+    mass: MassProperties
+    scale: float
+    decomposition: str  # how the hulls were made
+    decomposition_source: str  # "shipped" | "cache" | "computed" | "file"
+    repairs: list[str] = field(default_factory=list)
+    note: str = ""
+
+    @property
+    def extents(self) -> np.ndarray:
+        return np.asarray(self.mesh.extents)
+
+    @property
+    def rgba(self) -> tuple[float, float, float, float]:
+        """A stable colour per object id, saturated enough to stand out from the table."""
+        h = hashlib.sha256(self.spec.id.encode()).digest()
+        hue = h[0] / 255.0
+        r, g, b = (0.5 + 0.45 * np.cos(2 * np.pi * (hue + k / 3.0)) for k in range(3))
+        return (float(r), float(g), float(b), 1.0)
+
+    def summary(self) -> dict:
+        return {
+            "id": self.spec.id,
+            "size_m": [round(float(e), 4) for e in self.extents],
+            "mass_kg": round(self.mass.mass, 4),
+            "hulls": len(self.hulls),
+            "decomposition": self.decomposition,
+            "repairs": self.repairs,
+        }
+
+
+def _load(spec: ObjectSpec):
+    if spec.source.startswith("shape:"):
+        name = spec.source.split(":", 1)[1]
+        if name not in SHAPES:
+            raise MeshError(spec.source, "unknown procedural shape")
+        mesh = SHAPES[name]()
+        return mesh, None, []
+    loaded = load_mesh(spec.source, scale=spec.scale, split_pieces=spec.convex_pieces)
+    return loaded.mesh, loaded.pieces, loaded.repairs
+
+
+def prepare_mesh(spec: ObjectSpec, ncfg: NormalizeConfig):
+    """Load, validate and normalise: (mesh, convex pieces or None, repairs, scale)."""
+    mesh, pieces, repairs = _load(spec)
+    scale = spec.scale
+    if spec.unitless:
+        s = unitless_scale(mesh, spec.id, ncfg)
+        mesh.apply_scale(s)
+        pieces = [p.apply_scale(s) for p in pieces] if pieces else pieces
+        scale *= s
+    check_size(mesh, spec.source, ncfg)
+    centre = mesh.bounds.mean(axis=0)
+    mesh.apply_translation(-centre)
+    if pieces:
+        pieces = [p.apply_translation(-centre) for p in pieces]
+    return mesh, pieces, repairs, scale
+
+
+def build_object(
+    spec: ObjectSpec,
+    ncfg: NormalizeConfig | None = None,
+    dcfg: DecompConfig | None = None,
+    shipped: Path | None = SHIPPED_DECOMPOSITIONS,
+) -> SimObject:
+    """Load, validate, normalise and decompose one object. Raises MeshError on bad input."""
+    ncfg = ncfg or NormalizeConfig()
+    dcfg = dcfg or DecompConfig()
+    mesh, pieces, repairs, scale = prepare_mesh(spec, ncfg)
+    if pieces:
+        hulls = [np.asarray(p.vertices) for p in pieces]
+        dec, source = Decomposition(hulls=hulls, method="pieces"), "file"
+    else:
+        dec, source = decompose(mesh, dcfg, shipped)
+    try:
+        mass = mass_properties(mesh, ncfg)
+    except Exception as exc:
+        raise MeshError(spec.source, f"cannot compute mass properties ({exc})") from None
+    return SimObject(
+        spec=spec, mesh=mesh, hulls=dec.hulls, mass=mass, scale=scale,
+        decomposition=dec.method, decomposition_source=source, repairs=repairs, note=dec.note,
+    )

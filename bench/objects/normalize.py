@@ -1,0 +1,97 @@
+"""Scale rules (Jacquard-style) and mass properties.
+
+Rules, all configurable in NormalizeConfig:
+- Sets with real scale (ycb, random) keep it; their longest side must lie in
+  [min_size, max_size] or the object is rejected as absurd.
+- Unitless meshes (ShapeNet and other user folders, by default) are rescaled as Jacquard
+  does, so that the longest side is a size in `unitless_size` (picked per object from a
+  hash of its id, so it is stable), then shrunk further if needed so the middle extent
+  fits `max_grasp_extent`: a 10 cm gripper can always close across some side.
+- Mass follows Jacquard's size rule (80 g at 8 cm, 900 g at 90 cm: 1 kg per metre of
+  longest side), clipped to [min_mass, max_mass]; or constant density if mass_rule="density".
+- Inertia comes from the mesh volume (the watertight mesh, else its convex hull) scaled to that mass.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import trimesh
+
+from bench.errors import MeshError
+
+
+@dataclass(frozen=True)
+class NormalizeConfig:
+    unitless_size: tuple[float, float] = (0.08, 0.30)
+    max_grasp_extent: float = 0.08
+    min_size: float = 0.01
+    max_size: float = 1.0
+    mass_rule: str = "jacquard"  # "jacquard" | "density"
+    mass_per_metre: float = 1.0  # Jacquard: 0.08 kg / 0.08 m == 0.9 kg / 0.9 m
+    density: float = 500.0  # kg/m^3, used when mass_rule == "density"
+    min_mass: float = 0.01
+    max_mass: float = 0.9
+
+
+@dataclass(frozen=True)
+class MassProperties:
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[float, float, float]  # principal moments
+    iquat: tuple[float, float, float, float]  # principal axes, wxyz
+
+
+def _unit_hash(text: str) -> float:
+    digest = hashlib.sha256(text.encode()).digest()
+    return int.from_bytes(digest[:8], "little") / 2.0**64
+
+
+def unitless_scale(mesh: trimesh.Trimesh, object_id: str, cfg: NormalizeConfig) -> float:
+    """Scale factor for a mesh whose units are unknown."""
+    extents = np.sort(mesh.extents)
+    lo, hi = cfg.unitless_size
+    target = lo + (hi - lo) * _unit_hash(object_id)
+    scale = target / extents[2]
+    if extents[1] * scale > cfg.max_grasp_extent:
+        scale = cfg.max_grasp_extent / extents[1]
+    return float(scale)
+
+
+def check_size(mesh: trimesh.Trimesh, path: str, cfg: NormalizeConfig) -> None:
+    longest = float(mesh.extents.max())
+    if not cfg.min_size <= longest <= cfg.max_size:
+        raise MeshError(
+            path,
+            f"absurd size: longest side {longest:.4g} m is outside [{cfg.min_size}, {cfg.max_size}] m "
+            "(wrong units? use a unitless set to rescale)",
+        )
+
+
+def mass_properties(mesh: trimesh.Trimesh, cfg: NormalizeConfig) -> MassProperties:
+    solid = mesh if mesh.is_watertight and mesh.volume > 0 else mesh.convex_hull
+    volume = float(solid.volume)
+    if cfg.mass_rule == "jacquard":
+        mass = cfg.mass_per_metre * float(mesh.extents.max())
+    elif cfg.mass_rule == "density":
+        mass = cfg.density * volume
+    else:
+        raise ValueError(f"unknown mass_rule {cfg.mass_rule!r}")
+    mass = float(np.clip(mass, cfg.min_mass, cfg.max_mass))
+    tensor = np.asarray(solid.moment_inertia, dtype=float) * (mass / (solid.density * volume))
+    moments, axes = np.linalg.eigh(tensor)
+    if np.linalg.det(axes) < 0:
+        axes[:, 0] = -axes[:, 0]
+    # Thin shells can give a near-zero moment: keep MuJoCo's triangle inequality satisfied.
+    moments = np.maximum(moments, 1e-3 * moments.max())
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, axes.flatten())
+    return MassProperties(
+        mass=mass,
+        com=tuple(float(c) for c in solid.center_mass),
+        inertia=tuple(float(m) for m in moments),
+        iquat=tuple(float(q) for q in quat),
+    )

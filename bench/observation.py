@@ -1,0 +1,74 @@
+"""What a policy sees, and writing it in Jacquard's file naming."""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import mujoco
+import numpy as np
+
+from bench.render import shared_renderer
+from bench.scene import CAMERA, Scene, SceneConfig, object_geom_ids, object_qpos_adr
+
+
+@dataclass
+class Observation:
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth: np.ndarray  # (H, W) float32, metres, z-depth
+    mask: np.ndarray  # (H, W) bool, the object
+    K: np.ndarray  # 3x3 intrinsics
+    cam_pose: np.ndarray  # 4x4 world-from-camera, OpenCV axes
+    meta: dict = field(default_factory=dict)
+
+
+def place_object(model: mujoco.MjModel, data: mujoco.MjData, scene: Scene) -> None:
+    adr = object_qpos_adr(model)
+    data.qpos[adr:adr + 3] = scene.object_pos
+    data.qpos[adr + 3:adr + 7] = scene.object_quat
+    mujoco.mj_forward(model, data)
+
+
+def observe(model: mujoco.MjModel, data: mujoco.MjData, cfg: SceneConfig, meta: dict | None = None) -> Observation:
+    cam = cfg.camera
+    renderer = shared_renderer(cam.width, cam.image_height)
+    rgb, depth, geom_ids = renderer.render(model, data, CAMERA)
+    mask = np.isin(geom_ids, object_geom_ids(model))
+    return Observation(rgb=rgb, depth=depth, mask=mask, K=cam.K, cam_pose=cam.pose, meta=meta or {})
+
+
+def file_safe(object_id: str) -> str:
+    """Ids may hold slashes (paths in a folder set): make them one file-name component."""
+    return re.sub(r"[^A-Za-z0-9._-]", "_", object_id.replace("/", "__"))
+
+
+def write_observation(obs: Observation, out_dir: Path, prefix: str, extra: dict, xml: str | None = None) -> list[Path]:
+    """Write `{prefix}_RGB.png`, `_perfect_depth.tiff`, `_mask.png`, `_scene.json` (and `_scene.xml`)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "rgb": out_dir / f"{prefix}_RGB.png",
+        "depth": out_dir / f"{prefix}_perfect_depth.tiff",
+        "mask": out_dir / f"{prefix}_mask.png",
+        "json": out_dir / f"{prefix}_scene.json",
+    }
+    cv2.imwrite(str(paths["rgb"]), cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR))
+    cv2.imwrite(str(paths["depth"]), obs.depth.astype(np.float32))
+    cv2.imwrite(str(paths["mask"]), obs.mask.astype(np.uint8) * 255)
+    doc = {"K": obs.K.tolist(), "cam_pose": obs.cam_pose.tolist(), "image_size": list(obs.depth.shape[::-1]),
+           "depth": "z-depth in metres (float32 TIFF)", "camera_axes": "OpenCV: x right, y down, z forward",
+           **obs.meta, **extra}
+    paths["json"].write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
+    if xml is not None:
+        paths["xml"] = out_dir / f"{prefix}_scene.xml"
+        paths["xml"].write_text(xml)
+    return list(paths.values())
+
+
+def read_depth(path: Path) -> np.ndarray:
+    depth = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if depth is None:
+        raise FileNotFoundError(path)
+    return depth.astype(np.float32)

@@ -1,0 +1,234 @@
+"""Scenes: a table, one object dropped at a random pose and settled, and the top-down camera.
+
+A scene is a pure function of (object, seed, SceneConfig). The MJCF is built with MjSpec.
+Contact settings follow the usual fix for objects slipping out of MuJoCo grippers (MuJoCo
+docs, "Contact" and "Solver" sections; recurring advice on its issue tracker): elliptic
+friction cones, impratio 10 (stiffer tangential constraints) and a few noslip iterations
+(a post-solve that removes the residual tangential creep pyramidal cones leave).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from bench.camera import CameraConfig
+from bench.errors import BenchError
+from bench.objects.asset import SimObject
+
+OBJECT_BODY = "object"
+CAMERA = "top"
+HULL_GROUP = 3
+VISUAL_GROUP = 2
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    timestep: float = 0.002
+    cone: str = "elliptic"
+    impratio: float = 10.0
+    noslip_iterations: int = 5
+    integrator: str = "implicitfast"
+    object_friction: tuple[float, float, float] = (1.0, 0.005, 0.0001)  # Jacquard's pybullet lateral friction is 1.0
+    table_friction: tuple[float, float, float] = (1.0, 0.005, 0.0001)
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    table_half_size: tuple[float, float] = (0.4, 0.4)
+    table_thickness: float = 0.05
+    drop_xy_range: float = 0.03  # object centre dropped uniformly within +-3 cm of the table centre
+    drop_clearance: float = 0.01  # lowest point starts this far above the table
+    settle_time_cap: float = 4.0  # seconds; rolling objects are stopped there
+    settle_lin_vel: float = 0.005  # m/s
+    settle_ang_vel: float = 0.05  # rad/s
+    settle_hold: float = 0.2  # seconds below both thresholds to count as at rest
+    max_drop_attempts: int = 3  # redrops when the object rolls out of view
+
+
+@dataclass
+class Scene:
+    obj: SimObject
+    seed: int
+    object_pos: np.ndarray
+    object_quat: np.ndarray  # wxyz
+    settled: bool  # reached rest before the time cap
+    settle_time: float
+    attempts: int
+    config: SceneConfig
+
+    def pose_dict(self) -> dict:
+        return {"pos": [float(x) for x in self.object_pos], "quat_wxyz": [float(x) for x in self.object_quat]}
+
+
+def physics_options(spec: mujoco.MjSpec, cfg: PhysicsConfig) -> None:
+    spec.option.timestep = cfg.timestep
+    spec.option.cone = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}[cfg.cone]
+    spec.option.impratio = cfg.impratio
+    spec.option.noslip_iterations = cfg.noslip_iterations
+    spec.option.integrator = {
+        "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST, "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    }[cfg.integrator]
+
+
+def base_spec(cfg: SceneConfig) -> mujoco.MjSpec:
+    """Table, light and camera; the object and robot are added to it."""
+    spec = mujoco.MjSpec()
+    spec.modelname = "graspbench"
+    physics_options(spec, cfg.physics)
+    cam = cfg.camera
+    spec.visual.quality.shadowsize = 0
+    spec.visual.quality.offsamples = 0
+    spec.visual.global_.offwidth = max(cam.width, 640)
+    spec.visual.global_.offheight = max(cam.image_height, 480)
+    spec.visual.map.znear = 0.01
+    spec.visual.map.zfar = 50.0
+    spec.stat.extent = 1.0  # fixed, so depth near/far planes do not depend on what is in the scene
+    spec.stat.center = [0.0, 0.0, 0.0]
+    spec.visual.headlight.ambient = [0.45, 0.45, 0.45]
+    spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+
+    wb = spec.worldbody
+    hx, hy = cfg.table_half_size
+    table = wb.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, cfg.table_thickness / 2],
+                        pos=[0, 0, -cfg.table_thickness / 2], rgba=[0.55, 0.5, 0.45, 1])
+    table.friction = list(cfg.physics.table_friction)
+    wb.add_light(name="sun", pos=[0.3, -0.3, 1.5], dir=[-0.2, 0.2, -1], diffuse=[0.5, 0.5, 0.5], castshadow=False)
+    # Camera frame: MuJoCo cameras look along their -z with +y up; identity orientation looks straight down.
+    fovy = cam.fovy_deg
+    wb.add_camera(name=CAMERA, pos=[0, 0, cam.height], quat=[1, 0, 0, 0], fovy=fovy)
+    return spec
+
+
+def add_object(spec: mujoco.MjSpec, obj: SimObject, physics: PhysicsConfig) -> mujoco.MjsBody:
+    body = spec.worldbody.add_body(name=OBJECT_BODY, pos=[0, 0, 0.5])
+    body.add_freejoint(name="object_free")
+    body.explicitinertial = True
+    body.mass = obj.mass.mass
+    body.ipos = list(obj.mass.com)
+    body.iquat = list(obj.mass.iquat)
+    body.inertia = list(obj.mass.inertia)
+    vis_name = "object_visual"
+    vmesh = spec.add_mesh(name=vis_name)
+    vmesh.uservert = np.asarray(obj.mesh.vertices, dtype=np.float32).flatten().tolist()
+    vmesh.userface = np.asarray(obj.mesh.faces, dtype=np.int32).flatten().tolist()
+    vmesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+    body.add_geom(name="object_visual", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=vis_name, contype=0,
+                  conaffinity=0, group=VISUAL_GROUP, rgba=list(obj.rgba), mass=0)
+    for i, hull in enumerate(obj.hulls):
+        m = spec.add_mesh(name=f"object_hull{i}")
+        m.uservert = np.asarray(hull, dtype=np.float32).flatten().tolist()
+        m.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX
+        g = body.add_geom(name=f"object_hull{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=m.name,
+                          group=HULL_GROUP, rgba=[0.2, 0.8, 0.2, 0.5], mass=0)
+        g.friction = list(physics.object_friction)
+    return body
+
+
+def object_geom_ids(model: mujoco.MjModel) -> np.ndarray:
+    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, OBJECT_BODY)
+    return np.flatnonzero(model.geom_bodyid == bid)
+
+
+def warnings_raised(data: mujoco.MjData) -> list[str]:
+    found = []
+    for name in dir(mujoco.mjtWarning):
+        if name.startswith("mjWARN_") and data.warning[int(getattr(mujoco.mjtWarning, name))].number > 0:
+            found.append(name)
+    return found
+
+
+def random_quaternion(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+def object_qpos_adr(model: mujoco.MjModel) -> int:
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object_free")
+    return int(model.jnt_qposadr[jid])
+
+
+def object_dof_adr(model: mujoco.MjModel) -> int:
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object_free")
+    return int(model.jnt_dofadr[jid])
+
+
+def _drop_height(obj: SimObject, quat: np.ndarray, clearance: float) -> float:
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, quat)
+    z = np.asarray(obj.mesh.vertices) @ R.reshape(3, 3).T
+    return float(-z[:, 2].min() + clearance)
+
+
+def settle(model: mujoco.MjModel, data: mujoco.MjData, cfg: SceneConfig) -> tuple[bool, float]:
+    """Step until the object is at rest (or the time cap); its velocity is then zeroed."""
+    dof = object_dof_adr(model)
+    dt = model.opt.timestep
+    chunk = 10
+    hold_needed = int(round(cfg.settle_hold / (dt * chunk)))
+    hold, t = 0, 0.0
+    while t < cfg.settle_time_cap:
+        mujoco.mj_step(model, data, nstep=chunk)
+        t += chunk * dt
+        v = data.qvel[dof:dof + 6]
+        if np.linalg.norm(v[:3]) < cfg.settle_lin_vel and np.linalg.norm(v[3:]) < cfg.settle_ang_vel:
+            hold += 1
+            if hold >= hold_needed:
+                break
+        else:
+            hold = 0
+        if not np.isfinite(data.qpos).all():
+            break
+    settled = hold >= hold_needed
+    data.qvel[dof:dof + 6] = 0.0
+    mujoco.mj_forward(model, data)
+    return settled, t
+
+
+def build_scene_model(obj: SimObject, cfg: SceneConfig) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
+    spec = base_spec(cfg)
+    add_object(spec, obj, cfg.physics)
+    try:
+        model = spec.compile()
+    except Exception as exc:
+        raise BenchError(f"{obj.spec.source}: MuJoCo cannot compile this object ({exc})".splitlines()[0]) from None
+    return spec, model
+
+
+def in_view(pos: np.ndarray, cfg: SceneConfig, margin: float = 0.05) -> bool:
+    cam = cfg.camera
+    half_view = cam.height * np.tan(np.radians(cam.fovy_deg) / 2)
+    return bool(abs(pos[0]) < half_view - margin and abs(pos[1]) < half_view - margin and pos[2] > -0.01)
+
+
+def make_scene(obj: SimObject, seed: int, cfg: SceneConfig | None = None,
+               model: mujoco.MjModel | None = None) -> Scene:
+    """Drop `obj` at a random pose drawn from `seed` and let it come to rest."""
+    cfg = cfg or SceneConfig()
+    if model is None:
+        _, model = build_scene_model(obj, cfg)
+    data = mujoco.MjData(model)
+    adr = object_qpos_adr(model)
+    rng = np.random.default_rng(seed)
+    for attempt in range(1, cfg.max_drop_attempts + 1):
+        mujoco.mj_resetData(model, data)
+        quat = random_quaternion(rng)
+        xy = rng.uniform(-cfg.drop_xy_range, cfg.drop_xy_range, size=2)
+        data.qpos[adr:adr + 3] = [xy[0], xy[1], _drop_height(obj, quat, cfg.drop_clearance)]
+        data.qpos[adr + 3:adr + 7] = quat
+        mujoco.mj_forward(model, data)
+        settled, t = settle(model, data, cfg)
+        warns = warnings_raised(data)
+        if warns or not np.isfinite(data.qpos).all():
+            raise BenchError(f"{obj.spec.source}: unstable simulation while settling ({', '.join(warns) or 'NaN'})")
+        pos = data.qpos[adr:adr + 3].copy()
+        if in_view(pos, cfg):
+            break
+    quat = data.qpos[adr + 3:adr + 7].copy()
+    return Scene(obj=obj, seed=seed, object_pos=pos, object_quat=quat / np.linalg.norm(quat), settled=settled,
+                 settle_time=t, attempts=attempt, config=cfg)
