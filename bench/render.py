@@ -14,15 +14,30 @@ import mujoco
 import numpy as np
 
 from bench.errors import BenchError
+from bench.gl_backend import choose_gl_backend
 
 VISUAL_GROUPS = (0, 1, 2)  # group 3 holds collision hulls, never rendered
+
+
+def _gl_context_class():
+    """The headless context class for MUJOCO_GL, even if mujoco was imported before bench
+    (mujoco.GLContext is fixed at mujoco's import time)."""
+    backend = choose_gl_backend()
+    os.environ.setdefault("PYOPENGL_PLATFORM", backend)
+    if backend == "egl":
+        from mujoco.egl import GLContext
+    elif backend == "osmesa":
+        from mujoco.osmesa import GLContext
+    else:
+        GLContext = mujoco.GLContext
+    return GLContext
 
 
 class Renderer:
     def __init__(self, width: int, height: int) -> None:
         self.width, self.height = width, height
         try:
-            self._gl = mujoco.GLContext(width, height)
+            self._gl = _gl_context_class()(width, height)
             self._gl.make_current()
         except Exception as exc:
             raise BenchError(

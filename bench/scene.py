@@ -22,6 +22,10 @@ OBJECT_BODY = "object"
 CAMERA = "top"
 HULL_GROUP = 3
 VISUAL_GROUP = 2
+# Collision bits: the world (table, object) collides with everything; the robot collides
+# with the world but not with itself (contype 2 & conaffinity 0 never match).
+WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
+ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 0
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,7 @@ def base_spec(cfg: SceneConfig) -> mujoco.MjSpec:
     """Table, light and camera; the object and robot are added to it."""
     spec = mujoco.MjSpec()
     spec.modelname = "graspbench"
+    spec.compiler.degree = False  # joint ranges in radians
     physics_options(spec, cfg.physics)
     cam = cfg.camera
     spec.visual.quality.shadowsize = 0
@@ -95,7 +100,8 @@ def base_spec(cfg: SceneConfig) -> mujoco.MjSpec:
     wb = spec.worldbody
     hx, hy = cfg.table_half_size
     table = wb.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, cfg.table_thickness / 2],
-                        pos=[0, 0, -cfg.table_thickness / 2], rgba=[0.55, 0.5, 0.45, 1])
+                        pos=[0, 0, -cfg.table_thickness / 2], rgba=[0.55, 0.5, 0.45, 1],
+                        contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY)
     table.friction = list(cfg.physics.table_friction)
     wb.add_light(name="sun", pos=[0.3, -0.3, 1.5], dir=[-0.2, 0.2, -1], diffuse=[0.5, 0.5, 0.5], castshadow=False)
     # Camera frame: MuJoCo cameras look along their -z with +y up; identity orientation looks straight down.
@@ -124,7 +130,8 @@ def add_object(spec: mujoco.MjSpec, obj: SimObject, physics: PhysicsConfig) -> m
         m.uservert = np.asarray(hull, dtype=np.float32).flatten().tolist()
         m.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX
         g = body.add_geom(name=f"object_hull{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=m.name,
-                          group=HULL_GROUP, rgba=[0.2, 0.8, 0.2, 0.5], mass=0)
+                          group=HULL_GROUP, rgba=[0.2, 0.8, 0.2, 0.5], mass=0,
+                          contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY)
         g.friction = list(physics.object_friction)
     return body
 

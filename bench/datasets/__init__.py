@@ -1,0 +1,1 @@
+"""Readers for public planar-grasp data sets (Jacquard, Cornell) into GraspSample."""

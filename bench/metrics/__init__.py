@@ -1,0 +1,1 @@
+"""Offline grasp metrics (rectangle metric, confidence intervals)."""
