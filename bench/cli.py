@@ -57,6 +57,29 @@ def _assets(args: argparse.Namespace) -> int:
     return 0
 
 
+def _trial(args: argparse.Namespace) -> int:
+    from bench.single_trial import run_given_grasp
+
+    jaw = args.jaw / 100 if args.jaw else None
+    result = run_given_grasp(args.objects, args.object, args.seed, args.grasp, robot=args.robot, jaw_m=jaw)
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from bench.runner import RunConfig, run_benchmark
+
+    cfg = RunConfig(policy=args.policy, objects=args.objects, poses=args.poses, seed=args.seed, robot=args.robot,
+                    limit=args.limit, allow_mask=args.allow_mask)
+    out = Path(args.out or f"results/{args.policy.replace(':', '_').replace('.', '_')}_{args.objects.strip('/').replace('/', '_')}_{args.robot}")
+    summary = run_benchmark(cfg, out)
+    print((out / "per_object.md").read_text())
+    lo, hi = summary["ci95"]
+    print(f"{summary['policy']}: {summary['successes']}/{summary['trials']} = {100 * summary['success_rate']:.1f}% "
+          f"(95% CI {100 * lo:.1f}-{100 * hi:.1f}%)  results in {out}/")
+    return 0
+
+
 def _add_set_args(p: argparse.ArgumentParser, positional: bool = False) -> None:
     if positional:
         p.add_argument("set", nargs="?", default="ycb", help="set name (ycb, random, shapes) or a folder of meshes")
@@ -69,6 +92,8 @@ def _add_set_args(p: argparse.ArgumentParser, positional: bool = False) -> None:
 COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {
     "objects": (_objects, "list an object set: id, size, mass, hull count, status"),
     "scene": (_scene, "render one scene's observation in Jacquard's file naming"),
+    "trial": (_trial, "run one given grasp (Jacquard line, pixels) in one scene and print the outcome"),
+    "run": (_run, "benchmark a policy: every object in K poses, closed-loop trials, tables and CI"),
     "assets": (_assets, "decompose a set with CoACD into assets/ (what ships with the project)"),
 }
 
@@ -84,6 +109,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--object", required=True)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True)
+    p = sub.add_parser("trial", help=COMMANDS["trial"][1])
+    p.add_argument("--objects", default="ycb")
+    p.add_argument("--object", required=True)
+    p.add_argument("--seed", type=int, default=0, help="scene seed (trials.jsonl's scene_seed)")
+    p.add_argument("--grasp", required=True, help='"x;y;theta;opening;jaw" in pixels and degrees')
+    p.add_argument("--robot", choices=["ur5", "floating"], default="ur5")
+    p.add_argument("--jaw", type=float, default=0, help="finger width in cm (default: nearest to the line's jaw)")
+    p = sub.add_parser("run", help=COMMANDS["run"][1])
+    p.add_argument("--policy", default="centroid", help="registered name or package.module:Class")
+    p.add_argument("--objects", default="ycb")
+    p.add_argument("--poses", type=int, default=3)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--robot", choices=["ur5", "floating"], default="ur5")
+    p.add_argument("--out", default="")
+    p.add_argument("--limit", type=int, default=0, help="only the first N objects")
+    p.add_argument("--allow-mask", action=argparse.BooleanOptionalAction, default=True,
+                   help="give policies the object mask (Jacquard does); recorded with results")
     p = sub.add_parser("assets", help=COMMANDS["assets"][1])
     p.add_argument("--objects", default="ycb")
     p.add_argument("--workers", type=int, default=2)

@@ -11,9 +11,11 @@ Protocol (TrialConfig holds every number):
  5. Close with a force-limited servo until the fingers stop. Fingers (nearly) closed or
     not both touching the object: `empty`.
  6. Lift by `lift_height`. Object no longer held, or not lifted clear of the table: `slipped`.
- 7. Move `drop_distance` sideways to the drop zone. Object lost on the way: `dropped`.
- 8. Open; the object must come to rest within `drop_radius` of the drop point, on the
-    table: success, else `missed_drop`.
+ 7. Move sideways, at the lifted height, above the drop point (30 cm from the table centre).
+    Object lost on the way: `dropped`.
+ 8. Lower until the object's lowest point is `release_clearance` above the table, open;
+    the object must come to rest on the table within `drop_radius` of the drop point:
+    success, else `missed_drop`.
 Any MuJoCo warning or non-finite state: `sim_error`. A policy that raises: `policy_error`;
 one that returns nothing: `no_grasp`.
 """
@@ -47,7 +49,7 @@ class TrialConfig:
     pregrasp_distance: float = 0.10
     lift_height: float = 0.20
     drop_point: tuple[float, float] = (0.30, 0.0)  # 30 cm from the table centre
-    drop_release_height: float = 0.12  # TCP height above the table when the gripper opens
+    release_clearance: float = 0.02  # the held object is lowered to this height above the table, then let go
     drop_radius: float = 0.12
     collision_shift: float = 0.02  # m
     collision_turn_deg: float = 20.0
@@ -59,6 +61,7 @@ class TrialConfig:
     t_close: float = 0.45
     t_lift: float = 0.55
     t_move: float = 0.6
+    t_lower: float = 0.35
     t_release: float = 0.6
     waypoint_spacing: float = 0.02  # m between IK waypoints on straight-line moves
     world: WorldGraspConfig = field(default_factory=WorldGraspConfig)
@@ -107,6 +110,7 @@ class TrialEnv:
         self.table_geom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "table")
         self.obj_adr = object_qpos_adr(self.model)
         self.obj_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "object")
+        self._hull_points = np.concatenate(obj.hulls)
         self.target = np.zeros(0)
         self.finger_target = 0.0
         self.scene: Scene | None = None
@@ -130,6 +134,10 @@ class TrialEnv:
 
     def object_quat(self) -> np.ndarray:
         return self.data.qpos[self.obj_adr + 3:self.obj_adr + 7].copy()
+
+    def object_lowest_z(self) -> float:
+        R = self.data.xmat[self.obj_body].reshape(3, 3)
+        return float((self._hull_points @ R.T)[:, 2].min() + self.data.xpos[self.obj_body][2])
 
     def tcp(self) -> tuple[np.ndarray, np.ndarray]:
         s = self.grip.tcp_site
@@ -270,21 +278,25 @@ class TrialEnv:
 
         def move() -> None:
             dx, dy = cfg.drop_point
-            dest = np.array([dx, dy, cfg.drop_release_height])
-            self._run(self._plan_line(self._lift_top, dest, R), 0.0, cfg.t_move)
+            self._above_drop = np.array([dx, dy, self._lift_top[2]])
+            self._run(self._plan_line(self._lift_top, self._above_drop, R), 0.0, cfg.t_move)
             left, right, table, _ = self.contacts()
             held = np.linalg.norm(self.object_pos() - self.tcp()[0]) < cfg.held_distance and (left or right)
             if not held or table:
                 raise _Failure("dropped", "object lost while moving to the drop zone")
 
         def release() -> None:
+            drop = max(0.0, self.object_lowest_z() - cfg.release_clearance)
+            if drop > 0.005:
+                low = self._above_drop - np.array([0, 0, drop])
+                self._run(self._plan_line(self._above_drop, low, R), 0.0, cfg.t_lower)
             self._run([self.target], g.max_opening / 2, cfg.t_release)
             p = self.object_pos()
             off = float(np.hypot(p[0] - cfg.drop_point[0], p[1] - cfg.drop_point[1]))
             _, _, table, _ = self.contacts()
-            if off > cfg.drop_radius or not table or p[2] > 0.5 * cfg.drop_release_height:
+            if off > cfg.drop_radius or not table or self.object_lowest_z() > 0.01:
                 raise _Failure("missed_drop", f"object at {off * 100:.1f} cm from the drop point, on table={table}")
 
         for name, fn in (("pregrasp", pregrasp), ("approach", approach), ("close", close), ("lift", lift),
-                         ("move", move), ("release", release)):
+                         ("move", move), ("release", release)):  # noqa: B023 (closures run in order)
             self._phase(timings, name, fn)

@@ -1,0 +1,142 @@
+"""`bench run`: every object of a set in K stable poses, one closed-loop trial each."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from bench.errors import BenchError
+from bench.grasp import Grasp
+from bench.objects.asset import SimObject, build_object
+from bench.objects.sets import ObjectSpec, resolve_set
+from bench.policy import PolicyInput, load_policy
+from bench.results import git_commit, package_versions, read_trials, summarize, write_summary, write_tables
+from bench.scene import SceneConfig, build_scene_model, make_scene
+from bench.trial import FAILURE_REASONS, TrialConfig, TrialEnv, TrialResult
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    policy: str = "centroid"
+    objects: str = "ycb"
+    poses: int = 3
+    seed: int = 0
+    robot: str = "ur5"
+    limit: int = 0
+    allow_mask: bool = True  # Jacquard ships masks; recorded with every result
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    trial: TrialConfig = field(default_factory=TrialConfig)
+
+
+def scene_seed(seed: int, object_id: str, pose: int) -> int:
+    """A scene seed per (run seed, object, pose), stable across machines and set orderings."""
+    digest = hashlib.sha256(f"{seed}|{object_id}|{pose}".encode()).digest()
+    return int.from_bytes(digest[:4], "little")
+
+
+def policy_input(obs, allow_mask: bool) -> PolicyInput:
+    return PolicyInput(rgb=obs.rgb, depth=obs.depth, mask=obs.mask if allow_mask else None,
+                       K=obs.K, cam_pose=obs.cam_pose)
+
+
+def run_one(env: TrialEnv, scene, policy, seed: int, allow_mask: bool) -> TrialResult:
+    """Observe, plan and execute one trial; the policy's failures are recorded, not raised."""
+    t0 = time.perf_counter()
+    env.reset(scene)
+    obs = env.observe()
+    t_render = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    try:
+        if hasattr(policy, "reset"):
+            policy.reset(seed)
+        grasps: list[Grasp] = list(policy.plan(policy_input(obs, allow_mask)))
+    except Exception as exc:  # a user's policy may raise anything
+        return TrialResult(False, "policy_error", detail=f"{type(exc).__name__}: {exc}",
+                           timings={"render": t_render, "plan": time.perf_counter() - t1})
+    t_plan = time.perf_counter() - t1
+    result = env.execute(grasps, obs)
+    result.timings = {"render": round(t_render, 5), "plan": round(t_plan, 5), **result.timings}
+    return result
+
+
+def trial_record(cfg: RunConfig, spec: ObjectSpec, pose: int, seed: int, scene, result: TrialResult) -> dict:
+    return {"object": spec.id, "pose": pose, "scene_seed": seed, "policy": cfg.policy, "robot": cfg.robot,
+            "scene_settled": scene.settled, "object_pose": scene.pose_dict(), **result.to_dict()}
+
+
+def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True) -> dict:
+    """Run (or resume) a benchmark into `out`; returns the summary."""
+    if cfg.trial.robot != cfg.robot:
+        cfg = replace(cfg, trial=replace(cfg.trial, robot=cfg.robot))
+    specs = resolve_set(cfg.objects)
+    if cfg.limit:
+        specs = specs[: cfg.limit]
+    policy = load_policy(cfg.policy)
+    out.mkdir(parents=True, exist_ok=True)
+    config_doc = json.loads(json.dumps(asdict(cfg)))
+    trials_path = out / "trials.jsonl"
+    config_path = out / "config.json"
+    done = read_trials(trials_path)
+    if done and config_path.is_file() and json.loads(config_path.read_text()) != config_doc:
+        raise BenchError(f"{out}: holds a run with another config; use a new --out")
+    config_path.write_text(json.dumps(config_doc, indent=2) + "\n")
+    # Resume: keep the complete lines, rewrite the file without a cut last line.
+    with trials_path.open("w") as fh:
+        for row in done:
+            fh.write(json.dumps(row) + "\n")
+    finished = {(r["object"], r["pose"]) for r in done}
+    rejected: dict[str, str] = {}
+    total = len(specs) * cfg.poses
+    bar = tqdm(total=total, initial=len(finished), desc=f"{cfg.policy} on {cfg.objects}", unit="trial",
+               file=sys.stderr, disable=not show_progress)
+    with trials_path.open("a") as fh:
+        for spec in specs:
+            todo = [k for k in range(cfg.poses) if (spec.id, k) not in finished]
+            if not todo:
+                continue
+            try:
+                obj: SimObject = build_object(spec)
+                _, scene_model = build_scene_model(obj, cfg.scene)
+                env = TrialEnv(obj, cfg.scene, cfg.trial)
+            except BenchError as exc:
+                rejected[spec.id] = str(getattr(exc, "problem", exc))
+                tqdm.write(f"rejected {spec.id}: {rejected[spec.id]}", file=sys.stderr)
+                bar.update(len(todo))
+                continue
+            for k in todo:
+                seed = scene_seed(cfg.seed, spec.id, k)
+                t0 = time.perf_counter()
+                try:
+                    scene = make_scene(obj, seed, cfg.scene, scene_model)
+                except BenchError as exc:
+                    rejected[spec.id] = str(exc)
+                    break
+                t_settle = time.perf_counter() - t0
+                result = run_one(env, scene, policy, seed, cfg.allow_mask)
+                result.timings = {"settle": round(t_settle, 5), **result.timings}
+                assert result.success or result.reason in FAILURE_REASONS
+                fh.write(json.dumps(trial_record(cfg, spec, k, seed, scene, result)) + "\n")
+                fh.flush()
+                bar.update(1)
+    bar.close()
+    trials = read_trials(trials_path)
+    header = {"metric_name": "Simulated grasp trials", "policy": cfg.policy, "objects": cfg.objects,
+              "robot": cfg.robot, "poses": cfg.poses, "seed": cfg.seed, "allow_mask": cfg.allow_mask,
+              "config": config_doc, "versions": package_versions(), "git_commit": git_commit(),
+              "rejected": rejected, "timing_means_s": timing_means(trials)}
+    summary = summarize(trials, header)
+    write_summary(summary, out)
+    write_tables(summary, trials, out)
+    return summary
+
+
+def timing_means(trials: list[dict]) -> dict[str, float]:
+    keys = sorted({k for t in trials for k in t.get("timings", {})})
+    return {k: round(float(np.mean([t["timings"][k] for t in trials if k in t.get("timings", {})])), 5) for k in keys}

@@ -1,0 +1,1 @@
+"""Grasp policies shipped with graspbench (registered in bench.policy.POLICIES)."""

@@ -1,0 +1,36 @@
+"""Image helpers shared by policies."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bench.policy import PolicyInput
+
+
+def object_mask(obs: PolicyInput, min_height: float = 0.003) -> np.ndarray:
+    """The mask if the run provides it, else everything `min_height` above the support
+    (the support plane's depth is taken as the image's far percentile: the table)."""
+    if obs.mask is not None:
+        return obs.mask
+    table = float(np.percentile(obs.depth, 95))
+    return obs.depth < table - min_height
+
+
+def extent_along(mask: np.ndarray, centre: np.ndarray, direction: np.ndarray, max_px: int) -> tuple[float, float]:
+    """How far the mask reaches from `centre` along -direction and +direction (pixels),
+    following the line until it leaves the mask for good within max_px."""
+    h, w = mask.shape
+    t = np.arange(-max_px, max_px + 1)
+    pts = np.round(centre[None, :] + t[:, None] * direction[None, :]).astype(int)
+    inside = (pts[:, 0] >= 0) & (pts[:, 0] < w) & (pts[:, 1] >= 0) & (pts[:, 1] < h)
+    on = np.zeros(len(t), bool)
+    on[inside] = mask[pts[inside, 1], pts[inside, 0]]
+    if not on.any():
+        return 0.0, 0.0
+    idx = np.flatnonzero(on)
+    return float(-t[idx[0]]), float(t[idx[-1]])
+
+
+def metres_to_px(metres: float, obs: PolicyInput) -> float:
+    depth = float(np.median(obs.depth))
+    return metres * obs.K[0, 0] / depth
