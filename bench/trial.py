@@ -77,6 +77,7 @@ class TrialResult:
     image_grasp: dict | None = None
     timings: dict = field(default_factory=dict)
     detail: str = ""
+    object_rise_m: float = 0.0  # how high the object was lifted above where it lay
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -227,11 +228,13 @@ class TrialEnv:
                              image_grasp={"x": rect.x, "y": rect.y, "theta_deg": rect.theta_deg,
                                           "opening": rect.opening, "jaw": rect.jaw, "score": rect.score},
                              timings=timings)
+        self._rise = 0.0
         try:
             self._execute(wg, R, pre, q_pre, timings)
             result.success = True
         except _Failure as f:
             result.reason, result.detail = f.reason, f.detail
+        result.object_rise_m = round(self._rise, 4)
         return result
 
     def _phase(self, timings: dict, name: str, fn) -> None:
@@ -260,7 +263,7 @@ class TrialEnv:
                 raise _Failure("collision", f"gripper stalled {reached * 100:.1f} cm short of the grasp pose")
 
         def close() -> None:
-            self._run([self.target], 0.0, cfg.t_close)
+            self._run([self.target], g.close_target, cfg.t_close)
             left, right, _, _ = self.contacts()
             if self.grip.opening(self.data) < 0.002 or not (left and right):
                 raise _Failure("empty", f"opening {self.grip.opening(self.data) * 100:.1f} cm, contacts L={left} R={right}")
@@ -268,10 +271,11 @@ class TrialEnv:
         def lift() -> None:
             z0 = pos0[2]
             top = wg.position + np.array([0, 0, cfg.lift_height])
-            self._run(self._plan_line(wg.position, top, R), 0.0, cfg.t_lift)
+            self._run(self._plan_line(wg.position, top, R), g.close_target, cfg.t_lift)
             self._lift_top = top
             left, right, table, _ = self.contacts()
             rise = self.object_pos()[2] - z0
+            self._rise = float(rise)
             held = np.linalg.norm(self.object_pos() - self.tcp()[0]) < cfg.held_distance and (left or right)
             if not held or rise < cfg.min_lift or table:
                 raise _Failure("slipped", f"object rose {rise * 100:.1f} cm, held={held}, on table={table}")
@@ -279,7 +283,7 @@ class TrialEnv:
         def move() -> None:
             dx, dy = cfg.drop_point
             self._above_drop = np.array([dx, dy, self._lift_top[2]])
-            self._run(self._plan_line(self._lift_top, self._above_drop, R), 0.0, cfg.t_move)
+            self._run(self._plan_line(self._lift_top, self._above_drop, R), g.close_target, cfg.t_move)
             left, right, table, _ = self.contacts()
             held = np.linalg.norm(self.object_pos() - self.tcp()[0]) < cfg.held_distance and (left or right)
             if not held or table:
@@ -289,7 +293,7 @@ class TrialEnv:
             drop = max(0.0, self.object_lowest_z() - cfg.release_clearance)
             if drop > 0.005:
                 low = self._above_drop - np.array([0, 0, drop])
-                self._run(self._plan_line(self._above_drop, low, R), 0.0, cfg.t_lower)
+                self._run(self._plan_line(self._above_drop, low, R), g.close_target, cfg.t_lower)
             self._run([self.target], g.max_opening / 2, cfg.t_release)
             p = self.object_pos()
             off = float(np.hypot(p[0] - cfg.drop_point[0], p[1] - cfg.drop_point[1]))

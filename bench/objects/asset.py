@@ -99,7 +99,7 @@ def build_object(
     else:
         dec, source = decompose(mesh, dcfg, shipped)
     try:
-        mass = mass_properties(mesh, ncfg)
+        mass = mass_properties(mesh, ncfg, spec.mass)
     except Exception as exc:
         raise MeshError(spec.source, f"cannot compute mass properties ({exc})") from None
     return SimObject(

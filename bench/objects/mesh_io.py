@@ -31,7 +31,7 @@ def _as_trimesh(loaded: object, path: str, scale: float) -> tuple[trimesh.Trimes
         raise MeshError(path, f"not a triangle mesh (got {type(loaded).__name__})")
     parts = [p for p in parts if len(p.faces) > 0]
     if not parts:
-        raise MeshError(path, "empty mesh (no faces)")
+        raise MeshError(path, "no triangles could be read (not a mesh, or an empty one)")
     for p in parts:
         _check_finite(p.vertices, path)
         if scale != 1.0:

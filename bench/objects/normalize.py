@@ -71,16 +71,17 @@ def check_size(mesh: trimesh.Trimesh, path: str, cfg: NormalizeConfig) -> None:
         )
 
 
-def mass_properties(mesh: trimesh.Trimesh, cfg: NormalizeConfig) -> MassProperties:
+def mass_properties(mesh: trimesh.Trimesh, cfg: NormalizeConfig, mass: float | None = None) -> MassProperties:
     solid = mesh if mesh.is_watertight and mesh.volume > 0 else mesh.convex_hull
     volume = float(solid.volume)
-    if cfg.mass_rule == "jacquard":
-        mass = cfg.mass_per_metre * float(mesh.extents.max())
-    elif cfg.mass_rule == "density":
-        mass = cfg.density * volume
-    else:
-        raise ValueError(f"unknown mass_rule {cfg.mass_rule!r}")
-    mass = float(np.clip(mass, cfg.min_mass, cfg.max_mass))
+    if mass is None:  # a known mass wins over the rule
+        if cfg.mass_rule == "jacquard":
+            mass = cfg.mass_per_metre * float(mesh.extents.max())
+        elif cfg.mass_rule == "density":
+            mass = cfg.density * volume
+        else:
+            raise ValueError(f"unknown mass_rule {cfg.mass_rule!r}")
+        mass = float(np.clip(mass, cfg.min_mass, cfg.max_mass))
     tensor = np.asarray(solid.moment_inertia, dtype=float) * (mass / (solid.density * volume))
     moments, axes = np.linalg.eigh(tensor)
     if np.linalg.det(axes) < 0:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from bench.errors import BenchError
 from bench.objects.mesh_io import MESH_EXTENSIONS
-from bench.objects.shapes import SHAPES
+from bench.objects.shapes import SHAPE_MASSES, SHAPES
 
 
 @dataclass(frozen=True)
@@ -23,6 +23,7 @@ class ObjectSpec:
     scale: float = 1.0
     unitless: bool = False  # rescale with the unitless rule instead of trusting units
     convex_pieces: bool = False  # the file is a union of convex pieces: use them as hulls
+    mass: float | None = None  # kg; overrides the mass rule when the real mass is known
 
 
 def _package_dir(name: str) -> Path:
@@ -47,7 +48,7 @@ def random_set() -> list[ObjectSpec]:
 
 
 def shapes_set() -> list[ObjectSpec]:
-    return [ObjectSpec("shapes", name, f"shape:{name}") for name in SHAPES]
+    return [ObjectSpec("shapes", name, f"shape:{name}", mass=SHAPE_MASSES.get(name)) for name in SHAPES]
 
 
 def directory_set(root: str, unitless: bool = True) -> list[ObjectSpec]:

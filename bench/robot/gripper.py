@@ -26,8 +26,9 @@ class GripperConfig:
     finger_thickness: float = 0.012
     finger_length: float = 0.06
     palm_height: float = 0.03
-    close_force: float = 40.0  # N, the actuator's force limit (the squeeze)
-    finger_kp: float = 800.0  # N/m
+    close_force: float = 40.0  # N, the actuator's force limit: the squeeze once in contact
+    finger_kp: float = 2000.0  # N/m
+    close_target: float = -0.02  # closing aims past fully closed, so the squeeze saturates at close_force
     finger_friction: tuple[float, float, float] = (1.0, 0.01, 0.0001)
     opening_margin: float = 0.01  # open this much wider than the grasp before the approach
     mass: float = 0.6  # kg, palm; each finger 0.05 kg
@@ -63,9 +64,10 @@ def add_gripper(parent: mujoco.MjsBody, spec: mujoco.MjSpec, cfg: GripperConfig,
     eq = spec.add_equality(name="finger_coupling", type=mujoco.mjtEq.mjEQ_JOINT)
     eq.name1, eq.name2 = "finger_right", "finger_left"
     eq.data = [0.0, 1.0] + [0.0] * (len(eq.data) - 2)  # q_right = q_left
+    eq.solref = [0.004, 1.0]  # stiff: a real gripper's linkage does not give under load
     act = spec.add_actuator(name="fingers", target="finger_left", trntype=mujoco.mjtTrn.mjTRN_JOINT)
     act.set_to_position(kp=cfg.finger_kp, dampratio=1.0)
-    act.ctrlrange = [0, cfg.max_opening / 2]
+    act.ctrlrange = [cfg.close_target, cfg.max_opening / 2]
     act.forcerange = [-cfg.close_force, cfg.close_force]
     act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
     act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE

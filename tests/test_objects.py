@@ -1,0 +1,128 @@
+import numpy as np
+import pytest
+import trimesh
+
+from bench.errors import MeshError
+from bench.objects.asset import build_object
+from bench.objects.decompose import DecompConfig
+from bench.objects.mesh_io import load_mesh
+from bench.objects.normalize import NormalizeConfig
+from bench.objects.sets import ObjectSpec, find_object, resolve_set
+
+
+def test_ycb_set_has_78_objects_with_shipped_decompositions():
+    specs = resolve_set("ycb")
+    assert len(specs) == 78
+    mug = build_object(find_object(specs, "025_mug"))
+    assert mug.decomposition_source == "shipped" and mug.decomposition == "coacd"
+    assert len(mug.hulls) > 1  # the handle is not filled in
+    assert 0.08 < mug.extents.max() < 0.15  # real scale kept (metres)
+    assert mug.mass.mass == pytest.approx(mug.extents.max(), rel=1e-6)  # Jacquard: 1 kg per metre
+
+
+def test_random_set_uses_the_files_convex_pieces():
+    specs = resolve_set("random")
+    assert len(specs) == 1000
+    obj = build_object(find_object(specs, "000"))
+    assert obj.decomposition == "pieces" and len(obj.hulls) == 5
+    assert 0.05 < obj.extents.max() < 0.2  # scaled 0.015 as the URDF says
+    assert all(m > 0 for m in obj.mass.inertia)  # not the URDF's izz=0
+
+
+def test_random_168_is_rejected_with_a_clear_message():
+    with pytest.raises(MeshError, match=r"168\.obj: .*NaN"):
+        build_object(find_object(resolve_set("random"), "168"))
+
+
+def _write_meshes(root):
+    box = trimesh.creation.box(extents=(2.0, 1.0, 0.5))  # unitless, ShapeNet-like
+    shapenet = root / "02876657" / "abc123" / "models"
+    shapenet.mkdir(parents=True)
+    box.export(shapenet / "model_normalized.obj")
+    trimesh.creation.cylinder(radius=1.0, height=3.0).export(root / "can.stl")
+    trimesh.creation.icosphere().export(root / "ball.ply")
+    trimesh.creation.box(extents=(1, 2, 3)).export(root / "brick.glb")
+
+
+def test_a_directory_of_meshes_is_a_set_rescaled_to_graspable_sizes(tmp_path):
+    _write_meshes(tmp_path)
+    specs = resolve_set(str(tmp_path))
+    assert [s.id for s in specs] == ["02876657/abc123/models/model_normalized.obj", "ball.ply", "brick.glb", "can.stl"]
+    cfg = NormalizeConfig()
+    for s in specs:
+        obj = build_object(s)
+        ext = np.sort(obj.extents)
+        assert cfg.unitless_size[0] - 1e-9 <= ext[2] or ext[1] == pytest.approx(cfg.max_grasp_extent)
+        assert ext[2] <= cfg.unitless_size[1] + 1e-9
+        assert ext[1] <= cfg.max_grasp_extent + 1e-9  # a 10 cm gripper can close across it
+    again = build_object(specs[0])
+    assert again.scale == build_object(specs[0]).scale  # the size picked per id is stable
+
+
+def test_repairs_are_recorded(tmp_path):
+    box = trimesh.creation.box(extents=(0.05, 0.05, 0.05))
+    soup = trimesh.Trimesh(box.vertices[box.faces].reshape(-1, 3), np.arange(36).reshape(-1, 3), process=False)
+    path = tmp_path / "soup.stl"
+    soup.export(path)
+    loaded = load_mesh(str(path))
+    assert any("merged" in r for r in loaded.repairs)
+    assert loaded.mesh.is_watertight
+
+
+@pytest.fixture
+def bad_dir(tmp_path):
+    (tmp_path / "empty.ply").write_text("")
+    (tmp_path / "notes.txt").write_text("v 0 0 0\n")
+    (tmp_path / "text.stl").write_text("hello, not a mesh\n")
+    (tmp_path / "broken.glb").write_bytes(b"glTF\x02\x00\x00\x00garbage" * 10)
+    (tmp_path / "nan.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 nan 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n")
+    grid = trimesh.creation.box(extents=(0.1, 0.1, 0.1))
+    grid.vertices[:, 2] = 0.0  # flattened: zero volume
+    trimesh.Trimesh(grid.vertices, grid.faces, process=False).export(tmp_path / "flat.obj")
+    trimesh.creation.box(extents=(50, 50, 50)).export(tmp_path / "huge.stl")
+    trimesh.creation.box(extents=(0.05, 0.04, 0.03)).export(tmp_path / "good.stl")
+    return tmp_path
+
+
+@pytest.mark.parametrize("name, problem", [
+    ("empty.ply", "empty file"),
+    ("text.stl", "no triangles could be read"),
+    ("broken.glb", "unreadable mesh"),
+    ("nan.obj", "NaN or infinite"),
+    ("flat.obj", "zero volume"),
+    ("huge.stl", "absurd size"),
+    ("missing.obj", "file not found"),
+    ("notes.txt", "unsupported mesh format"),
+])
+def test_each_kind_of_bad_mesh_gives_a_one_line_error(bad_dir, name, problem):
+    spec = ObjectSpec("dir", name, str(bad_dir / name))  # metric: the huge box is not rescaled
+    with pytest.raises(MeshError) as info:
+        build_object(spec)
+    message = str(info.value)
+    assert str(bad_dir / name) in message and problem in message and "\n" not in message
+
+
+def test_coacd_timeout_falls_back_to_the_convex_hull_and_says_so(tmp_path):
+    mesh = trimesh.creation.annulus(r_min=0.02, r_max=0.04, height=0.02)
+    path = tmp_path / "ring.stl"
+    mesh.export(path)
+    obj = build_object(ObjectSpec("dir", "ring.stl", str(path)), dcfg=DecompConfig(timeout_s=0.01), shipped=None)
+    assert obj.decomposition == "convex_hull_fallback" and "timed out" in obj.note
+    assert len(obj.hulls) == 1
+
+
+def test_decomposition_cache_is_hit_the_second_time(tmp_path):
+    a = trimesh.creation.box(extents=(0.1, 0.02, 0.02))
+    b = trimesh.creation.box(extents=(0.02, 0.1, 0.02))
+    b.apply_translation((0.04, 0.04, 0))
+    path = tmp_path / "ell.stl"
+    trimesh.util.concatenate([a, b]).export(path)
+    spec = ObjectSpec("dir", "ell.stl", str(path))
+    first = build_object(spec, shipped=None)
+    second = build_object(spec, shipped=None)
+    assert first.decomposition_source == "computed" and second.decomposition_source == "cache"
+    assert len(first.hulls) == len(second.hulls) >= 2
+    for h1, h2 in zip(first.hulls, second.hulls):
+        np.testing.assert_allclose(h1, h2, atol=1e-6)
+    changed = build_object(spec, dcfg=DecompConfig(threshold=0.2), shipped=None)
+    assert changed.decomposition_source == "computed"  # parameters are part of the key

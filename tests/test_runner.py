@@ -1,0 +1,104 @@
+import json
+import subprocess
+import sys
+
+import pytest
+import trimesh
+
+from bench.policy import load_policy
+from bench.errors import BenchError
+from bench.runner import RunConfig, run_benchmark
+
+
+def _strip_timings(path):
+    rows = [json.loads(line) for line in path.read_text().splitlines()]
+    for r in rows:
+        r.pop("timings")
+    return rows
+
+
+def test_same_config_and_seed_give_the_same_trials(tmp_path):
+    cfg = RunConfig(policy="random", objects="shapes", poses=2, limit=3, robot="floating", seed=5)
+    a = run_benchmark(cfg, tmp_path / "a", show_progress=False)
+    run_benchmark(cfg, tmp_path / "b", show_progress=False)
+    assert _strip_timings(tmp_path / "a" / "trials.jsonl") == _strip_timings(tmp_path / "b" / "trials.jsonl")
+    assert a["trials"] == 6 and a["seed"] == 5 and a["config"]["policy"] == "random"
+    assert 0 <= a["ci95"][0] <= a["success_rate"] <= a["ci95"][1] <= 1
+    assert sum(po["trials"] for po in a["per_object"].values()) == 6
+    assert sum(a["failures"].values()) == a["trials"] - a["successes"]
+    for name in ("summary.json", "per_object.md", "per_object.csv", "config.json"):
+        assert (tmp_path / "a" / name).is_file()
+    c = run_benchmark(RunConfig(**{**cfg.__dict__, "seed": 6}), tmp_path / "c", show_progress=False)
+    assert _strip_timings(tmp_path / "c" / "trials.jsonl") != _strip_timings(tmp_path / "a" / "trials.jsonl")
+    assert c["seed"] == 6
+
+
+def test_an_interrupted_run_resumes_without_loss_or_duplicates(tmp_path):
+    cfg = RunConfig(policy="centroid", objects="shapes", poses=2, limit=2, robot="floating")
+    full = tmp_path / "full"
+    run_benchmark(cfg, full, show_progress=False)
+    part = tmp_path / "part"
+    run_benchmark(cfg, part, show_progress=False)
+    lines = (part / "trials.jsonl").read_text().splitlines()
+    (part / "trials.jsonl").write_text("\n".join(lines[:2]) + "\n" + lines[2][:15])  # killed mid-write
+    run_benchmark(cfg, part, show_progress=False)
+    assert _strip_timings(part / "trials.jsonl") == _strip_timings(full / "trials.jsonl")
+    other = RunConfig(policy="random", objects="shapes", poses=2, limit=2, robot="floating")
+    with pytest.raises(BenchError, match="another config"):
+        run_benchmark(other, part, show_progress=False)
+
+
+def test_a_user_policy_is_loaded_by_module_and_class(tmp_path, monkeypatch):
+    (tmp_path / "my_policy.py").write_text(
+        "from bench.grasp import DoubleDot\n"
+        "class Fixed:\n"
+        "    calls = 0\n"
+        "    def plan(self, obs):\n"
+        "        Fixed.calls += 1\n"
+        "        assert obs.mask is None  # the run did not allow masks\n"
+        "        h, w = obs.depth.shape\n"
+        "        return [DoubleDot((w / 2 - 20, h / 2), (w / 2 + 20, h / 2))]\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    policy = load_policy("my_policy:Fixed")
+    assert hasattr(policy, "plan")
+    cfg = RunConfig(policy="my_policy:Fixed", objects="shapes", poses=1, limit=2, robot="floating", allow_mask=False)
+    summary = run_benchmark(cfg, tmp_path / "out", show_progress=False)
+    assert summary["trials"] == 2 and summary["allow_mask"] is False
+    import my_policy
+
+    assert my_policy.Fixed.calls == 2
+    with pytest.raises(BenchError, match="no 'Nope'"):
+        load_policy("my_policy:Nope")
+    with pytest.raises(BenchError, match="unknown policy"):
+        load_policy("nonsense")
+
+
+def _bench(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "bench", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_bench_scene_twice_gives_identical_files(tmp_path):
+    for out in ("a", "b"):
+        r = _bench("scene", "--objects", "shapes", "--object", "cylinder_r3_h12", "--seed", "4",
+                   "--out", str(tmp_path / out))
+        assert r.returncode == 0, r.stderr
+    names = sorted(p.name for p in (tmp_path / "a").iterdir())
+    assert names == ["4_cylinder_r3_h12_RGB.png", "4_cylinder_r3_h12_mask.png", "4_cylinder_r3_h12_perfect_depth.tiff",
+                     "4_cylinder_r3_h12_scene.json", "4_cylinder_r3_h12_scene.xml"]
+    for n in names:
+        assert (tmp_path / "a" / n).read_bytes() == (tmp_path / "b" / n).read_bytes(), n
+    doc = json.loads((tmp_path / "a" / "4_cylinder_r3_h12_scene.json").read_text())
+    assert len(doc["K"]) == 3 and len(doc["cam_pose"]) == 4 and len(doc["object_pose"]["pos"]) == 3
+
+
+def test_bench_reports_a_bad_object_in_one_line_and_a_set_carries_on(tmp_path):
+    (tmp_path / "bad.obj").write_text("v 0 0 0\nv nan 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n")
+    trimesh.creation.box(extents=(1, 2, 3)).export(tmp_path / "good.stl")
+    r = _bench("scene", "--objects", str(tmp_path), "--object", "bad.obj", "--seed", "0", "--out", str(tmp_path / "o"))
+    assert r.returncode != 0
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert "bad.obj" in r.stderr and "NaN" in r.stderr
+    r = _bench("objects", str(tmp_path))
+    assert r.returncode == 0
+    assert "rejected" in r.stdout and "good.stl" in r.stdout and "1 rejected" in r.stderr

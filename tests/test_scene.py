@@ -1,0 +1,87 @@
+import mujoco
+import numpy as np
+import pytest
+
+from bench.camera import pixel_to_world, world_to_pixel
+from bench.observation import observe, place_object
+from bench.scene import SceneConfig, build_scene_model, make_scene
+from bench.trial import TrialConfig, TrialEnv
+
+
+def _render(obj, seed, cfg=None):
+    cfg = cfg or SceneConfig()
+    _, model = build_scene_model(obj, cfg)
+    scene = make_scene(obj, seed, cfg, model)
+    data = mujoco.MjData(model)
+    place_object(model, data, scene)
+    return scene, observe(model, data, cfg)
+
+
+def test_depth_is_metric_z_depth(shapes):
+    cube = shapes["cube_5"]  # 5 cm: whatever face it lands on, the top is 5 cm up
+    scene, obs = _render(cube, seed=1)
+    assert scene.settled
+    u, v, _ = world_to_pixel(scene.object_pos + [0, 0, 0.025], obs.K, obs.cam_pose)
+    top = obs.depth[int(round(v)), int(round(u))]
+    cam_h = SceneConfig().camera.height
+    assert abs(top - (cam_h - 0.05)) < 1e-3
+    assert abs(obs.depth[2, 2] - cam_h) < 1e-3  # the table, away from the object
+    # a pixel back-projected with its depth lands on the object's top face
+    p = pixel_to_world(u, v, top, obs.K, obs.cam_pose)
+    assert abs(p[2] - 0.05) < 1e-3
+
+
+def test_depth_reads_box_height_off_axis(shapes):
+    box = shapes["wide_box_14x14x5"]  # lands on its 14x14 face: top at 5 cm
+    scene, obs = _render(box, seed=2)
+    assert abs(scene.object_pos[2] - 0.025) < 2e-3
+    vals = obs.depth[obs.mask]
+    assert abs(np.median(vals) - (SceneConfig().camera.height - 0.05)) < 1e-3
+
+
+def test_mask_covers_exactly_the_object(shapes):
+    for name in ("cube_5", "cylinder_r3_h12", "disc_r4_h2"):
+        _, obs = _render(shapes[name], seed=3)
+        table = SceneConfig().camera.height
+        above_table = obs.depth < table - 1e-4
+        assert obs.mask.sum() > 100
+        assert np.array_equal(obs.mask, above_table), name  # same pass: no pixel disagrees
+        assert obs.rgb.dtype == np.uint8 and obs.depth.dtype == np.float32
+
+
+def test_scenes_are_deterministic_per_seed(shapes):
+    obj = shapes["cylinder_r3_h12"]
+    a, b, c = make_scene(obj, 7), make_scene(obj, 7), make_scene(obj, 8)
+    np.testing.assert_array_equal(a.object_pos, b.object_pos)
+    np.testing.assert_array_equal(a.object_quat, b.object_quat)
+    assert not np.allclose(a.object_pos, c.object_pos)
+
+
+def test_the_robot_is_out_of_view_when_observing(shapes):
+    obj = shapes["box_4x6x14"]
+    scene, alone = _render(obj, seed=0)
+    for robot in ("ur5", "floating"):
+        env = TrialEnv(obj, SceneConfig(), TrialConfig(robot=robot))
+        env.reset(scene)
+        obs = env.observe()
+        np.testing.assert_allclose(obs.depth, alone.depth, atol=1e-5)
+        assert np.array_equal(obs.mask, alone.mask)
+
+
+@pytest.mark.slow
+def test_every_ycb_object_settles_without_warnings():
+    from bench.objects.asset import build_object
+    from bench.objects.sets import resolve_set
+    from bench.scene import warnings_raised
+
+    cfg = SceneConfig()
+    for spec in resolve_set("ycb"):
+        obj = build_object(spec)
+        _, model = build_scene_model(obj, cfg)
+        for seed in range(3):
+            scene = make_scene(obj, seed, cfg, model)  # raises on any MuJoCo warning
+            data = mujoco.MjData(model)
+            place_object(model, data, scene)
+            mujoco.mj_step(model, data, nstep=50)
+            assert not warnings_raised(data), spec.id
+            assert np.linalg.norm(data.qvel[:3]) < 0.05, f"{spec.id} seed {seed} is not at rest"
