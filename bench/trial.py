@@ -64,6 +64,10 @@ class TrialConfig:
     t_lower: float = 0.35
     t_release: float = 0.6
     waypoint_spacing: float = 0.02  # m between IK waypoints on straight-line moves
+    # Labelling shortcuts (bench dataset): start at the pre-grasp pose instead of moving there
+    # through free space, and/or stop after the lift (success = lifted and held).
+    start_at_pregrasp: bool = False
+    stop_after_lift: bool = False
     world: WorldGraspConfig = field(default_factory=WorldGraspConfig)
     gripper: GripperConfig = field(default_factory=GripperConfig)
 
@@ -250,7 +254,15 @@ class TrialEnv:
         open_to = min(g.max_opening, wg.opening + g.opening_margin) / 2
 
         def pregrasp() -> None:
-            self._run([q_pre], open_to, cfg.t_pregrasp)
+            if cfg.start_at_pregrasp:
+                self.robot.teleport(self.data, q_pre)
+                self.target = q_pre.copy()
+                self.data.qpos[list(self.grip.finger_qpos)] = open_to
+                self.finger_target = open_to
+                mujoco.mj_forward(self.model, self.data)
+                self._run([q_pre], open_to, 0.05)
+            else:
+                self._run([q_pre], open_to, cfg.t_pregrasp)
 
         def approach() -> None:
             self._run(self._plan_line(pre, wg.position, R), open_to, cfg.t_approach)
@@ -301,6 +313,8 @@ class TrialEnv:
             if off > cfg.drop_radius or not table or self.object_lowest_z() > 0.01:
                 raise _Failure("missed_drop", f"object at {off * 100:.1f} cm from the drop point, on table={table}")
 
-        for name, fn in (("pregrasp", pregrasp), ("approach", approach), ("close", close), ("lift", lift),
-                         ("move", move), ("release", release)):  # noqa: B023 (closures run in order)
+        phases = [("pregrasp", pregrasp), ("approach", approach), ("close", close), ("lift", lift)]
+        if not cfg.stop_after_lift:
+            phases += [("move", move), ("release", release)]
+        for name, fn in phases:
             self._phase(timings, name, fn)

@@ -28,3 +28,6 @@ class Robot(Protocol):
 
     def apply(self, data: mujoco.MjData, target: np.ndarray) -> None:
         """Write the arm targets into data.ctrl."""
+
+    def teleport(self, data: mujoco.MjData, target: np.ndarray) -> None:
+        """Put the arm at the targets instantly (labelling skips free-space motion)."""

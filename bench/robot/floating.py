@@ -58,3 +58,7 @@ class FloatingGripper:
 
     def apply(self, data: mujoco.MjData, target: np.ndarray) -> None:
         data.ctrl[self._act] = target
+
+    def teleport(self, data: mujoco.MjData, target: np.ndarray) -> None:
+        data.qpos[self._qadr] = target
+        self.apply(data, target)

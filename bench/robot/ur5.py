@@ -93,6 +93,10 @@ class UR5:
     def apply(self, data: mujoco.MjData, target: np.ndarray) -> None:
         data.ctrl[self._act] = target
 
+    def teleport(self, data: mujoco.MjData, target: np.ndarray) -> None:
+        data.qpos[self._qadr] = target
+        self.apply(data, target)
+
     def tcp_pose(self, model: mujoco.MjModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         d = self._ik_data
         d.qpos[self._qadr] = q

@@ -1,0 +1,1 @@
+"""Jacquard-style datasets labelled by simulated trials."""

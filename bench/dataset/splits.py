@@ -1,0 +1,34 @@
+"""Object-wise and image-wise splits, seeded and written beside the data.
+
+4:1 as in the DD-Net paper: 20% of the objects (or images) are test; 10% of the rest is
+validation. In the object-wise split no object has images on both sides.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def split_ids(ids: list[str], seed: int, test_fraction: float = 0.2, val_fraction: float = 0.1) -> dict[str, list[str]]:
+    ordered = sorted(set(ids))
+    rng = np.random.default_rng(seed)
+    perm = [ordered[i] for i in rng.permutation(len(ordered))]
+    n_test = int(round(len(perm) * test_fraction))
+    if len(perm) >= 2:
+        n_test = min(max(n_test, 1), len(perm) - 1)
+    rest = perm[n_test:]
+    n_val = int(round(len(rest) * val_fraction))
+    return {"train": sorted(rest[n_val:]), "val": sorted(rest[:n_val]), "test": sorted(perm[:n_test])}
+
+
+def make_splits(images: list[tuple[str, str]], seed: int) -> dict:
+    """`images` are (object_id, image_id) pairs."""
+    by_object = split_ids([o for o, _ in images], seed)
+    side = {o: name for name, objs in by_object.items() for o in objs}
+    object_wise = {name: sorted(i for o, i in images if side[o] == name) for name in by_object}
+    return {
+        "seed": seed,
+        "ratio": "train+val : test = 4 : 1; val = 10% of train+val",
+        "object_wise": {"objects": by_object, "images": object_wise},
+        "image_wise": {"images": split_ids([i for _, i in images], seed + 1)},
+    }
