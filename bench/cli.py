@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -80,6 +81,37 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _dataset(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from bench.dataset.generate import DatasetConfig, generate
+
+    base = DatasetConfig()
+    cfg = DatasetConfig(objects=args.objects, scenes_per_object=args.scenes_per_object, seed=args.seed,
+                        limit=args.limit, sampler=replace(base.sampler, candidates=args.candidates))
+    result = generate(cfg, Path(args.out), workers=args.workers)
+    print(json.dumps({k: v for k, v in result.items() if k not in ("config", "versions")}, indent=1))
+    return 0
+
+
+def _eval_rect(args: argparse.Namespace) -> int:
+    from bench.eval_rect import RectEvalConfig, eval_rect
+
+    cfg = RectEvalConfig(policy=args.policy, split=args.split, split_kind=args.split_kind,
+                         allow_mask=args.allow_mask, simulate=args.sim, robot=args.robot)
+    data = Path(args.data)
+    out = Path(args.out or f"results/rect_{args.policy.replace(':', '_').replace('.', '_')}_{data.name}_{args.split}")
+    summary = eval_rect(cfg, data, out)
+    lo, hi = summary["ci95"]
+    print((out / "per_object.md").read_text())
+    print(f"rectangle metric: {summary['successes']}/{summary['trials']} = {100 * summary['success_rate']:.1f}% "
+          f"(95% CI {100 * lo:.1f}-{100 * hi:.1f}%)")
+    if summary["agreement_with_simulation"]:
+        print("agreement with simulated trials:", json.dumps(summary["agreement_with_simulation"]))
+    print(f"results in {out}/")
+    return 0
+
+
 def _add_set_args(p: argparse.ArgumentParser, positional: bool = False) -> None:
     if positional:
         p.add_argument("set", nargs="?", default="ycb", help="set name (ycb, random, shapes) or a folder of meshes")
@@ -94,6 +126,8 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {
     "scene": (_scene, "render one scene's observation in Jacquard's file naming"),
     "trial": (_trial, "run one given grasp (Jacquard line, pixels) in one scene and print the outcome"),
     "run": (_run, "benchmark a policy: every object in K poses, closed-loop trials, tables and CI"),
+    "dataset": (_dataset, "generate a Jacquard-style dataset labelled by simulated trials"),
+    "eval-rect": (_eval_rect, "rectangle metric (IoU > 25%, angle < 30 deg) on a dataset, with its agreement with trials"),
     "assets": (_assets, "decompose a set with CoACD into assets/ (what ships with the project)"),
 }
 
@@ -126,6 +160,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--limit", type=int, default=0, help="only the first N objects")
     p.add_argument("--allow-mask", action=argparse.BooleanOptionalAction, default=True,
                    help="give policies the object mask (Jacquard does); recorded with results")
+    p = sub.add_parser("dataset", help=COMMANDS["dataset"][1])
+    p.add_argument("--objects", default="random")
+    p.add_argument("--scenes-per-object", type=int, default=2)
+    p.add_argument("--out", required=True)
+    p.add_argument("--limit", type=int, default=0, help="only the first N objects")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--candidates", type=int, default=100, help="grasp candidates per image")
+    p.add_argument("--seed", type=int, default=0)
+    p = sub.add_parser("eval-rect", help=COMMANDS["eval-rect"][1])
+    p.add_argument("--policy", default="centroid")
+    p.add_argument("--data", required=True, help="a dataset made by `bench dataset`, or a Jacquard folder")
+    p.add_argument("--split", default="test", choices=["train", "val", "test", "all"])
+    p.add_argument("--split-kind", default="object_wise", choices=["object_wise", "image_wise"])
+    p.add_argument("--out", default="")
+    p.add_argument("--robot", choices=["ur5", "floating"], default="floating")
+    p.add_argument("--sim", action=argparse.BooleanOptionalAction, default=True,
+                   help="also run each top grasp in its scene (generated data only)")
+    p.add_argument("--allow-mask", action=argparse.BooleanOptionalAction, default=True)
     p = sub.add_parser("assets", help=COMMANDS["assets"][1])
     p.add_argument("--objects", default="ycb")
     p.add_argument("--workers", type=int, default=2)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor, as_completed
 import os
 import sys
 import time
@@ -162,9 +163,10 @@ def generate(cfg: DatasetConfig, out: Path, workers: int = 1, show_progress: boo
     work_s = 0.0
     with scenes_path.open("a") as fh:
         if workers > 1:
-            # spawn: a forked child must not inherit the parent's GL context
-            pool = mp.get_context("spawn").Pool(workers)
-            results = pool.imap_unordered(_task, todo)
+            # spawn: a forked child must not inherit the parent's GL context; an executor's
+            # workers (unlike a Pool's) may start CoACD's own child process
+            pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))
+            results = (f.result() for f in as_completed([pool.submit(_task, t) for t in todo]))
         else:
             pool, results = None, map(_task, todo)
         try:
@@ -181,7 +183,7 @@ def generate(cfg: DatasetConfig, out: Path, workers: int = 1, show_progress: boo
                 bar.update(1)
         finally:
             if pool is not None:
-                pool.terminate()
+                pool.shutdown(wait=False, cancel_futures=True)
     bar.close()
     wall = time.perf_counter() - t0
     records = sorted(read_trials(scenes_path), key=lambda r: (r["object"], r["pose"]))

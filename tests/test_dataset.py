@@ -1,0 +1,123 @@
+"""Jacquard-style generation: layout, honest labels, splits, resume after a kill, eval-rect."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from bench.dataset.generate import DatasetConfig, generate
+from bench.dataset.replay import replay
+from bench.dataset.splits import make_splits
+from bench.datasets.jacquard import iter_jacquard, read_grasps_txt
+from bench.eval_rect import RectEvalConfig, eval_rect
+from bench.single_trial import run_given_grasp
+
+SMALL = DatasetConfig(objects="shapes", scenes_per_object=2, limit=3,
+                      sampler=replace(DatasetConfig().sampler, candidates=16))
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ds")
+    generate(SMALL, out, workers=1, show_progress=False)
+    return out
+
+
+def _records(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / "scenes.jsonl").read_text().splitlines()]
+
+
+def test_layout_follows_jacquard(dataset):
+    recs = _records(dataset)
+    assert len(recs) == 6 and recs == sorted(recs, key=lambda r: (r["object"], r["pose"]))
+    for r in recs:
+        prefix = dataset / r["folder"] / r["image"]
+        for kind in ("RGB.png", "perfect_depth.tiff", "mask.png", "grasps.txt", "candidates.jsonl"):
+            assert Path(f"{prefix}_{kind}").is_file(), kind
+        cands = [json.loads(line) for line in Path(f"{prefix}_candidates.jsonl").read_text().splitlines()]
+        assert len(cands) == r["candidates"] == 16
+        assert all(c["success"] or c["reason"] for c in cands)  # every negative has its reason
+        lines = read_grasps_txt(f"{prefix}_grasps.txt")
+        assert len(lines) == sum(len(c["working_jaws_m"]) for c in cands) == r["grasp_lines"]
+    meta = json.loads((dataset / "dataset.json").read_text())
+    assert meta["seed"] == 0 and meta["config"]["objects"] == "shapes"
+    assert meta["positives"] > 0 and meta["candidates"] - meta["positives"] > 0  # both kinds kept
+
+
+def test_generated_data_reads_back_as_jacquard(dataset):
+    samples = list(iter_jacquard(dataset))
+    assert len(samples) == 6
+    s = samples[0]
+    assert s.depth.dtype.name == "float32" and s.mask.dtype == bool and s.rgb.shape[2] == 3
+    rec = next(r for r in _records(dataset) if r["image"] == s.image_id or s.image_id in r["image"])
+    written = read_grasps_txt(dataset / rec["folder"] / f"{rec['image']}_grasps.txt")
+    assert [g.line() for g in s.grasps] == [g.line() for g in written]
+
+
+def test_a_replayed_positive_succeeds_and_a_replayed_negative_fails(dataset):
+    report = replay(dataset, samples=12, seed=1)
+    assert report["replayed"] == 12 and report["rate"] >= 0.95, report
+    for r in _records(dataset):
+        cands = [json.loads(x) for x in (dataset / r["folder"] / f"{r['image']}_candidates.jsonl").read_text().splitlines()]
+        empty = [c for c in cands if c["reason"] == "empty"]
+        if empty:
+            out = run_given_grasp("shapes", r["object"], r["scene_seed"], empty[0]["grasp"], robot="floating", jaw_m=0.02)
+            assert not out["success"] and out["reason"] == "empty"
+            return
+    pytest.fail("no negative with reason 'empty' in the small dataset")
+
+
+def test_object_wise_split_never_leaks():
+    images = [(f"obj{i % 7}", f"obj{i % 7}/{i}_x") for i in range(40)]
+    s = make_splits(images, seed=3)
+    objs = s["object_wise"]["objects"]
+    assert not set(objs["train"]) & set(objs["test"]) and not set(objs["val"]) & set(objs["test"])
+    side = {i: name for name, ims in s["object_wise"]["images"].items() for i in ims}
+    for o, i in images:
+        assert side[i] in ("train", "val", "test")
+        assert all(side[j] == side[i] for p, j in images if p == o)  # all of an object's images together
+    assert make_splits(images, seed=3) == s and make_splits(images, seed=4) != s
+    iw = s["image_wise"]["images"]
+    assert sorted(iw["train"] + iw["val"] + iw["test"]) == sorted(i for _, i in images)
+    assert len(iw["test"]) == 8  # 4:1
+
+
+def _tree(root: Path) -> dict[str, bytes]:
+    skip = {"generation_stats.json", "dataset.json"}  # timings and the git commit
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file() and p.name not in skip}
+
+
+def test_resume_after_a_kill_gives_the_same_files(dataset, tmp_path):
+    cmd = [sys.executable, "-m", "bench", "dataset", "--objects", "shapes", "--scenes-per-object", "2", "--limit", "3",
+           "--candidates", "16", "--workers", "1", "--out", str(tmp_path / "killed")]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    scenes = tmp_path / "killed" / "scenes.jsonl"
+    deadline = time.time() + 120
+    while time.time() < deadline and (not scenes.is_file() or len(scenes.read_text().splitlines()) < 2):
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert len(scenes.read_text().splitlines()) < 6  # it really was interrupted
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert _tree(tmp_path / "killed") == _tree(dataset)
+
+
+def test_eval_rect_reports_accuracy_and_agreement(dataset, tmp_path):
+    summary = eval_rect(RectEvalConfig(policy="centroid", split="all"), dataset, tmp_path / "er", show_progress=False)
+    assert summary["metric_name"] == "Rectangle metric" and summary["trials"] + summary["skipped_without_ground_truth"] == 6
+    assert 0 <= summary["ci95"][0] <= summary["success_rate"] <= summary["ci95"][1] <= 1
+    agree = summary["agreement_with_simulation"]
+    assert agree["simulated"] == summary["trials"]
+    assert agree["rect_correct_sim_success"] + agree["rect_correct_sim_fail"] == summary["successes"]
+    for name in ("summary.json", "trials.jsonl", "per_object.md", "per_object.csv"):
+        assert (tmp_path / "er" / name).is_file()
+    test_only = eval_rect(RectEvalConfig(policy="random", split="test", simulate=False), dataset, tmp_path / "t",
+                          show_progress=False)
+    assert test_only["trials"] + test_only["skipped_without_ground_truth"] < 6
