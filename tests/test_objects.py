@@ -126,3 +126,17 @@ def test_decomposition_cache_is_hit_the_second_time(tmp_path):
         np.testing.assert_allclose(h1, h2, atol=1e-6)
     changed = build_object(spec, dcfg=DecompConfig(threshold=0.2), shipped=None)
     assert changed.decomposition_source == "computed"  # parameters are part of the key
+
+
+def test_a_textured_obj_loads(tmp_path):
+    import cv2
+
+    box = trimesh.creation.box(extents=(0.05, 0.06, 0.07))
+    lines = ["mtllib box.mtl", "usemtl skin"] + [f"v {x} {y} {z}" for x, y, z in box.vertices]
+    lines += [f"vt {u} {v}" for u, v in np.random.default_rng(0).random((len(box.vertices), 2))]
+    lines += [f"f {a + 1}/{a + 1} {b + 1}/{b + 1} {c + 1}/{c + 1}" for a, b, c in box.faces]
+    (tmp_path / "box.obj").write_text("\n".join(lines) + "\n")
+    (tmp_path / "box.mtl").write_text("newmtl skin\nmap_Kd skin.png\n")
+    cv2.imwrite(str(tmp_path / "skin.png"), np.full((8, 8, 3), 128, np.uint8))
+    obj = build_object(ObjectSpec("dir", "box.obj", str(tmp_path / "box.obj")))
+    np.testing.assert_allclose(np.sort(obj.extents), [0.05, 0.06, 0.07], atol=1e-9)

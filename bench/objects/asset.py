@@ -92,7 +92,12 @@ def build_object(
     """Load, validate, normalise and decompose one object. Raises MeshError on bad input."""
     ncfg = ncfg or NormalizeConfig()
     dcfg = dcfg or DecompConfig()
-    mesh, pieces, repairs, scale = prepare_mesh(spec, ncfg)
+    try:
+        mesh, pieces, repairs, scale = prepare_mesh(spec, ncfg)
+    except MeshError:
+        raise
+    except Exception as exc:  # a mesh that breaks a library: still one line naming the file
+        raise MeshError(spec.source, f"cannot process mesh ({type(exc).__name__}: {exc})".splitlines()[0]) from None
     if pieces:
         hulls = [np.asarray(p.vertices) for p in pieces]
         dec, source = Decomposition(hulls=hulls, method="pieces"), "file"

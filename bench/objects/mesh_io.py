@@ -64,6 +64,7 @@ def load_mesh(path: str, scale: float = 1.0, split_pieces: bool = False) -> Load
         loaded = trimesh.load(
             path, process=False, force="scene" if split_pieces else None,
             split_object=split_pieces, group_material=not split_pieces,
+            skip_materials=True,  # geometry only: textures are not rendered and need Pillow
         )
     except MeshError:
         raise
