@@ -9,7 +9,7 @@ POSES ?= 3
 SEED ?= 0
 OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 
-.PHONY: setup test test-slow bench assets perf clean
+.PHONY: setup test test-slow bench assets perf perf-dataset clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,10 @@ assets: setup
 
 perf: setup
 	$(BIN)/python -m bench.perf
+
+perf-dataset: setup
+	$(BIN)/python -m bench.dataset.throughput
+	$(BIN)/python -m bench.dataset.agreement
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -105,23 +105,26 @@ class UR5:
 
     def solve(self, model: mujoco.MjModel, position: np.ndarray, rotation: np.ndarray,
               seed: np.ndarray, tol_pos: float = 1e-3, tol_rot: float = 1e-2, iters: int = 200) -> np.ndarray | None:
-        """Damped least squares from `seed`; also tries the pose turned half a turn about
-        the approach axis (the same parallel grasp) and keeps the solution nearest the seed."""
-        best = None
+        """Levenberg-Marquardt from `seed`. The pose turned half a turn about the approach
+        axis is the same parallel grasp: the one nearer the seed's orientation is tried
+        first (so the wrist never spins half a turn between waypoints), the other if it fails."""
         flipped = rotation @ np.diag([-1.0, -1.0, 1.0])
-        for target_rot in (rotation, flipped):
+        _, R_seed = self.tcp_pose(model, seed)
+        order = (rotation, flipped) if np.trace(R_seed.T @ rotation) >= np.trace(R_seed.T @ flipped) else (flipped, rotation)
+        for target_rot in order:
             q = self._dls(model, position, target_rot, seed.copy(), tol_pos, tol_rot, iters)
-            if q is not None and (best is None or np.abs(q - seed).sum() < np.abs(best - seed).sum()):
-                best = q
-        return best
+            if q is not None:
+                return q
+        return None
 
     def _error(self, model: mujoco.MjModel, q: np.ndarray, position: np.ndarray,
                rotation: np.ndarray) -> np.ndarray:
         d = self._ik_data
         d.qpos[self._qadr] = q
         mujoco.mj_kinematics(model, d)
-        R = d.site_xmat[self._site].reshape(3, 3)
-        e_rot = 0.5 * sum(np.cross(R[:, i], rotation[:, i]) for i in range(3))
+        M = rotation @ d.site_xmat[self._site].reshape(3, 3).T
+        # the rotation vector of M for small errors (= 0.5 * sum_i r_i x t_i), without np.cross
+        e_rot = 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
         return np.concatenate([position - d.site_xpos[self._site], e_rot])
 
     def _dls(self, model: mujoco.MjModel, position: np.ndarray, rotation: np.ndarray, q: np.ndarray,
