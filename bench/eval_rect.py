@@ -25,11 +25,11 @@ from tqdm import tqdm
 from bench.datasets.jacquard import iter_jacquard, read_grasps_txt
 from bench.errors import BenchError
 from bench.grasp import as_rectangle
-from bench.metrics.rect import rect_correct, rect_iou, wilson_interval
+from bench.metrics.rect import rect_correct, rect_iou
 from bench.objects.asset import build_object
 from bench.objects.sets import find_object, resolve_set
 from bench.policy import PolicyInput, load_policy
-from bench.results import git_commit, package_versions, read_trials, write_summary, write_tables
+from bench.results import git_commit, package_versions, read_trials, summarize, write_summary, write_tables
 from bench.scene import SceneConfig, make_scene
 from bench.single_trial import nearest_jaw_size
 from bench.trial import TrialConfig, TrialEnv
@@ -144,22 +144,11 @@ def eval_rect(cfg: RectEvalConfig, data: Path, out: Path, show_progress: bool = 
     out.mkdir(parents=True, exist_ok=True)
     with (out / "trials.jsonl").open("w") as fh:
         fh.writelines(json.dumps(r) + "\n" for r in rows)
-    n, k = len(rows), sum(r["success"] for r in rows)
-    lo, hi = wilson_interval(k, n)
-    per_object: dict[str, dict[str, int]] = {}
-    failures: dict[str, int] = {}
-    for r in rows:
-        po = per_object.setdefault(r["object"], {"successes": 0, "trials": 0})
-        po["trials"] += 1
-        po["successes"] += int(r["success"])
-        if not r["success"]:
-            failures[r["reason"]] = failures.get(r["reason"], 0) + 1
-    summary = {"metric_name": "Rectangle metric", "policy": cfg.policy, "objects": str(data), "split": cfg.split,
-               "split_kind": cfg.split_kind, "allow_mask": cfg.allow_mask, "trials": n, "successes": k,
-               "success_rate": k / n if n else 0.0, "ci95": [round(lo, 4), round(hi, 4)],
-               "skipped_without_ground_truth": skipped, "per_object": per_object, "failures": failures,
-               "agreement_with_simulation": agreement(rows) if sim is not None else None,
-               "config": {**cfg.__dict__}, "versions": package_versions(), "git_commit": git_commit()}
+    header = {"metric_name": "Rectangle metric", "policy": cfg.policy, "objects": str(data), "split": cfg.split,
+              "split_kind": cfg.split_kind, "allow_mask": cfg.allow_mask, "skipped_without_ground_truth": skipped,
+              "agreement_with_simulation": agreement(rows) if sim is not None else None,
+              "config": {**cfg.__dict__}, "versions": package_versions(), "git_commit": git_commit()}
+    summary = summarize(rows, header)
     write_summary(summary, out)
     write_tables(summary, rows, out)
     return summary
