@@ -223,7 +223,7 @@ class TrialEnv:
             if q_grasp is not None:
                 chosen = (index, grasp, wg, R, pre, q_pre)
                 break
-        timings["ik"] = time.perf_counter() - t0
+        timings["ik"] = round(time.perf_counter() - t0, 5)
         if chosen is None:
             return TrialResult(False, "unreachable", timings=timings, detail="no grasp had IK solutions")
         index, grasp, wg, R, pre, q_pre = chosen
