@@ -185,8 +185,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _check_gl() -> str | None:
+    """MuJoCo picks its GL backend when imported: a bad MUJOCO_GL or a missing library fails
+    there, deep inside PyOpenGL. Import it here first to turn that into one clear line."""
+    import os
+
+    try:
+        import mujoco  # noqa: F401
+    except Exception as exc:
+        return (f"cannot start MuJoCo with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} ({type(exc).__name__}: {exc}). "
+                "Headless rendering needs MUJOCO_GL=egl (Debian: libegl1 libegl-mesa0) or MUJOCO_GL=osmesa "
+                "(libosmesa6); unset MUJOCO_GL to let graspbench choose.").replace("\n", " ")
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    problem = _check_gl()
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
+        return 2
     try:
         return COMMANDS[args.command][0](args)
     except BenchError as exc:

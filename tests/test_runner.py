@@ -102,3 +102,13 @@ def test_bench_reports_a_bad_object_in_one_line_and_a_set_carries_on(tmp_path):
     r = _bench("objects", str(tmp_path))
     assert r.returncode == 0
     assert "rejected" in r.stdout and "good.stl" in r.stdout and "1 rejected" in r.stderr
+
+
+def test_a_broken_gl_backend_is_one_clear_line(tmp_path):
+    import os
+
+    env = {**os.environ, "MUJOCO_GL": "bogus"}
+    r = subprocess.run([sys.executable, "-m", "bench", "scene", "--objects", "shapes", "--object", "cube_5",
+                        "--out", str(tmp_path)], capture_output=True, text=True, env=env)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "MUJOCO_GL" in r.stderr and "egl" in r.stderr
