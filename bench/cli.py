@@ -62,7 +62,8 @@ def _trial(args: argparse.Namespace) -> int:
     from bench.single_trial import run_given_grasp
 
     jaw = args.jaw / 100 if args.jaw else None
-    result = run_given_grasp(args.objects, args.object, args.seed, args.grasp, robot=args.robot, jaw_m=jaw)
+    result = run_given_grasp(args.objects, args.object, args.seed, args.grasp, robot=args.robot, jaw_m=jaw,
+                             frames=Path(args.frames) if args.frames else None)
     print(json.dumps(result, indent=2))
     return 0
 
@@ -150,6 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grasp", required=True, help='"x;y;theta;opening;jaw" in pixels and degrees')
     p.add_argument("--robot", choices=["ur5", "floating"], default="ur5")
     p.add_argument("--jaw", type=float, default=0, help="finger width in cm (default: nearest to the line's jaw)")
+    p.add_argument("--frames", default="", help="save a side view (PNG) after each phase into this folder")
     p = sub.add_parser("run", help=COMMANDS["run"][1])
     p.add_argument("--policy", default="centroid", help="registered name or package.module:Class")
     p.add_argument("--objects", default="ycb")

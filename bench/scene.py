@@ -20,6 +20,7 @@ from bench.objects.asset import SimObject
 
 OBJECT_BODY = "object"
 CAMERA = "top"
+SIDE_CAMERA = "side"  # for people: `bench trial --frames DIR`
 HULL_GROUP = 3
 VISUAL_GROUP = 2
 # Collision bits: the world (table, object) collides with everything; the robot collides
@@ -107,7 +108,20 @@ def base_spec(cfg: SceneConfig) -> mujoco.MjSpec:
     # Camera frame: MuJoCo cameras look along their -z with +y up; identity orientation looks straight down.
     fovy = cam.fovy_deg
     wb.add_camera(name=CAMERA, pos=[0, 0, cam.height], quat=[1, 0, 0, 0], fovy=fovy)
+    wb.add_camera(name=SIDE_CAMERA, pos=[1.1, 0.55, 0.75], quat=look_at([1.1, 0.55, 0.75], [0.0, -0.2, 0.1]), fovy=45)
     return spec
+
+
+def look_at(eye: list[float], target: list[float]) -> list[float]:
+    """Quaternion of a MuJoCo camera (looking along its -z, +y up) at `eye` facing `target`."""
+    back = np.asarray(eye, float) - np.asarray(target, float)
+    z = back / np.linalg.norm(back)
+    x = np.cross([0.0, 0.0, 1.0], z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.column_stack([x, y, z]).flatten())
+    return quat.tolist()
 
 
 def add_object(spec: mujoco.MjSpec, obj: SimObject, physics: PhysicsConfig) -> mujoco.MjsBody:

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from pathlib import Path
+
+import cv2
 import numpy as np
 
 from bench.errors import BenchError
@@ -11,7 +14,8 @@ from bench.grasp import Rectangle
 from bench.objects.asset import build_object
 from bench.objects.sets import find_object, resolve_set
 from bench.robot.gripper import JAW_SIZES
-from bench.scene import SceneConfig, make_scene
+from bench.render import shared_renderer
+from bench.scene import SIDE_CAMERA, SceneConfig, make_scene
 from bench.trial import TrialConfig, TrialEnv
 
 
@@ -22,7 +26,8 @@ def nearest_jaw_size(jaw_px: float, K: np.ndarray, depth: float) -> float:
 
 def run_given_grasp(set_name: str, object_id: str, seed: int, line: str, robot: str = "ur5",
                     jaw_m: float | None = None, scene_cfg: SceneConfig | None = None,
-                    trial_cfg: TrialConfig | None = None) -> dict:
+                    trial_cfg: TrialConfig | None = None, frames: Path | None = None) -> dict:
+    """Execute one grasp line in one scene; with `frames`, save a side view after each phase."""
     scene_cfg = scene_cfg or SceneConfig()
     trial_cfg = replace(trial_cfg or TrialConfig(), robot=robot)
     try:
@@ -38,6 +43,15 @@ def run_given_grasp(set_name: str, object_id: str, seed: int, line: str, robot: 
     env = TrialEnv(obj, scene_cfg, trial_cfg)
     env.reset(scene)
     obs = env.observe()
-    result = env.execute([rect], obs)
+    on_phase = None
+    if frames is not None:
+        frames.mkdir(parents=True, exist_ok=True)
+        renderer = shared_renderer(480, 360)
+        snap = lambda name: cv2.imwrite(  # noqa: E731
+            str(frames / f"{len(list(frames.glob('*.png'))):02d}_{name}.png"),
+            cv2.cvtColor(renderer.render(env.model, env.data, SIDE_CAMERA)[0], cv2.COLOR_RGB2BGR))
+        snap("start")
+        on_phase = snap
+    result = env.execute([rect], obs, on_phase=on_phase)
     return {"object": object_id, "objects": set_name, "scene_seed": seed, "robot": robot, "jaw_m": jaw_m,
             "grasp": line, "scene_settled": scene.settled, "object_pose": scene.pose_dict(), **result.to_dict()}

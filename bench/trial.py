@@ -23,6 +23,7 @@ one that returns nothing: `no_grasp`.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import mujoco
@@ -119,6 +120,7 @@ class TrialEnv:
         self.target = np.zeros(0)
         self.finger_target = 0.0
         self.scene: Scene | None = None
+        self._on_phase: Callable[[str], None] | None = None
 
     # --- state -------------------------------------------------------------------------
     def reset(self, scene: Scene) -> None:
@@ -206,7 +208,9 @@ class TrialEnv:
         return out
 
     # --- the trial ---------------------------------------------------------------------
-    def execute(self, grasps: list[Grasp], obs: Observation) -> TrialResult:
+    def execute(self, grasps: list[Grasp], obs: Observation,
+                on_phase: Callable[[str], None] | None = None) -> TrialResult:
+        """Run the first reachable grasp; `on_phase(name)` is called after each phase."""
         timings: dict[str, float] = {}
         if not grasps:
             return TrialResult(False, "no_grasp", timings=timings)
@@ -233,6 +237,7 @@ class TrialEnv:
                                           "opening": rect.opening, "jaw": rect.jaw, "score": rect.score},
                              timings=timings)
         self._rise = 0.0
+        self._on_phase = on_phase
         try:
             self._execute(wg, R, pre, q_pre, timings)
             result.success = True
@@ -247,6 +252,8 @@ class TrialEnv:
             fn()
         finally:
             timings[name] = round(time.perf_counter() - t, 5)
+            if self._on_phase is not None:
+                self._on_phase(name)
 
     def _execute(self, wg: WorldGrasp, R: np.ndarray, pre: np.ndarray, q_pre: np.ndarray, timings: dict) -> None:
         cfg, g = self.cfg, self.cfg.gripper
