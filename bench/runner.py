@@ -71,6 +71,12 @@ def trial_record(cfg: RunConfig, spec: ObjectSpec, pose: int, seed: int, scene, 
             "scene_settled": scene.settled, "object_pose": scene.pose_dict(), **result.to_dict()}
 
 
+def _identity(config: dict) -> dict:
+    """What every trial depends on; --limit and --poses only choose which trials exist, so a
+    run can be extended in place."""
+    return {k: v for k, v in config.items() if k not in ("limit", "poses")}
+
+
 def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True) -> dict:
     """Run (or resume) a benchmark into `out`; returns the summary."""
     if cfg.trial.robot != cfg.robot:
@@ -84,7 +90,7 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True) -> dict
     trials_path = out / "trials.jsonl"
     config_path = out / "config.json"
     done = read_trials(trials_path)
-    if done and config_path.is_file() and json.loads(config_path.read_text()) != config_doc:
+    if done and config_path.is_file() and _identity(json.loads(config_path.read_text())) != _identity(config_doc):
         raise BenchError(f"{out}: holds a run with another config; use a new --out")
     config_path.write_text(json.dumps(config_doc, indent=2) + "\n")
     # Resume: keep the complete lines, rewrite the file without a cut last line.
@@ -126,7 +132,8 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True) -> dict
                 fh.flush()
                 bar.update(1)
     bar.close()
-    trials = read_trials(trials_path)
+    selected = {(s.id, k) for s in specs for k in range(cfg.poses)}
+    trials = [t for t in read_trials(trials_path) if (t["object"], t["pose"]) in selected]
     header = {"metric_name": "Simulated grasp trials", "policy": cfg.policy, "objects": cfg.objects,
               "robot": cfg.robot, "poses": cfg.poses, "seed": cfg.seed, "allow_mask": cfg.allow_mask,
               "config": config_doc, "versions": package_versions(), "git_commit": git_commit(),

@@ -138,6 +138,12 @@ def _task(args: tuple) -> tuple[dict | None, str | None, float]:
         return None, f"{spec.id}: {getattr(exc, 'problem', exc)}", time.perf_counter() - t0
 
 
+def _identity(config: dict) -> dict:
+    """What every image depends on; --limit and --scenes-per-object only choose which images
+    exist, so a dataset can be extended in place."""
+    return {k: v for k, v in config.items() if k not in ("limit", "scenes_per_object")}
+
+
 def generate(cfg: DatasetConfig, out: Path, workers: int = 1, show_progress: bool = True) -> dict:
     specs = resolve_set(cfg.objects)
     if cfg.limit:
@@ -145,7 +151,7 @@ def generate(cfg: DatasetConfig, out: Path, workers: int = 1, show_progress: boo
     out.mkdir(parents=True, exist_ok=True)
     config_doc = json.loads(json.dumps(asdict(cfg)))
     meta_path = out / "dataset.json"
-    if meta_path.is_file() and json.loads(meta_path.read_text())["config"] != config_doc:
+    if meta_path.is_file() and _identity(json.loads(meta_path.read_text())["config"]) != _identity(config_doc):
         raise BenchError(f"{out}: holds a dataset made with another config; use a new --out")
     for stale in out.rglob("*.tmp.*"):
         stale.unlink()  # half-written files of an interrupted run
