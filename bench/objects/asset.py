@@ -102,7 +102,7 @@ def build_object(
         hulls = [np.asarray(p.vertices) for p in pieces]
         dec, source = Decomposition(hulls=hulls, method="pieces"), "file"
     else:
-        dec, source = decompose(mesh, dcfg, shipped)
+        dec, source = decompose(mesh, dcfg, shipped, label=spec.source)
     try:
         mass = mass_properties(mesh, ncfg, spec.mass)
     except Exception as exc:

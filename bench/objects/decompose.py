@@ -11,12 +11,14 @@ import hashlib
 import json
 import multiprocessing as mp
 import os
+import sys
 from dataclasses import asdict, dataclass
 from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
 import trimesh
+from tqdm import tqdm
 
 
 @dataclass(frozen=True)
@@ -115,7 +117,8 @@ def convex_hull_fallback(mesh: trimesh.Trimesh, note: str) -> Decomposition:
     return Decomposition(hulls=[np.asarray(mesh.convex_hull.vertices)], method="convex_hull_fallback", note=note)
 
 
-def decompose(mesh: trimesh.Trimesh, cfg: DecompConfig, shipped: Path | None = None) -> tuple[Decomposition, str]:
+def decompose(mesh: trimesh.Trimesh, cfg: DecompConfig, shipped: Path | None = None,
+              label: str = "") -> tuple[Decomposition, str]:
     """Hulls for `mesh`, and where they came from ("shipped", "cache" or "computed")."""
     key = cache_key(mesh, cfg)
     if shipped is not None and (shipped / f"{key}.npz").is_file():
@@ -126,6 +129,8 @@ def decompose(mesh: trimesh.Trimesh, cfg: DecompConfig, shipped: Path | None = N
             return load_hulls(cached), "cache"
         except Exception:
             cached.unlink(missing_ok=True)  # a corrupt cache entry is recomputed
+    # CoACD can take minutes on a large mesh: say so instead of going quiet (once per mesh).
+    tqdm.write(f"CoACD: decomposing {label or 'mesh'} ({len(mesh.faces)} faces); cached for next time", file=sys.stderr)
     dec = run_coacd(mesh, cfg)
     save_hulls(cached, dec)
     return dec, "computed"
