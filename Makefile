@@ -7,6 +7,7 @@ OBJECTS ?= ycb
 ROBOT ?= ur5
 POSES ?= 3
 SEED ?= 0
+JAW ?= 2
 OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 
 .PHONY: setup test test-slow bench assets perf perf-dataset clean
@@ -28,7 +29,7 @@ test-slow: setup
 	$(BIN)/python -m pytest -q -m slow
 
 bench: setup
-	$(BIN)/bench run --policy $(POLICY) --objects $(OBJECTS) --robot $(ROBOT) --poses $(POSES) --seed $(SEED) --out $(OUT)
+	$(BIN)/bench run --policy $(POLICY) --objects $(OBJECTS) --robot $(ROBOT) --poses $(POSES) --seed $(SEED) --jaw $(JAW) --out $(OUT)
 
 # Re-create the shipped CoACD decompositions of the default set (about 7 minutes on 2 cores).
 assets: setup

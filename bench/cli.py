@@ -71,8 +71,12 @@ def _trial(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from bench.runner import RunConfig, run_benchmark
 
+    from dataclasses import replace
+
+    base = RunConfig().trial
+    trial = replace(base, gripper=replace(base.gripper, jaw=args.jaw / 100))
     cfg = RunConfig(policy=args.policy, objects=args.objects, poses=args.poses, seed=args.seed, robot=args.robot,
-                    limit=args.limit, allow_mask=args.allow_mask)
+                    limit=args.limit, allow_mask=args.allow_mask, trial=trial)
     out = Path(args.out or f"results/{args.policy.replace(':', '_').replace('.', '_')}_{args.objects.strip('/').replace('/', '_')}_{args.robot}")
     summary = run_benchmark(cfg, out)
     print((out / "per_object.md").read_text())
@@ -162,6 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--limit", type=int, default=0, help="only the first N objects")
     p.add_argument("--allow-mask", action=argparse.BooleanOptionalAction, default=True,
                    help="give policies the object mask (Jacquard does); recorded with results")
+    p.add_argument("--jaw", type=float, default=2.0, choices=[1.0, 2.0, 3.0, 4.0, 6.0],
+                   help="finger width in cm (Jacquard's jaw sizes)")
     p = sub.add_parser("dataset", help=COMMANDS["dataset"][1])
     p.add_argument("--objects", default="random")
     p.add_argument("--scenes-per-object", type=int, default=2)
