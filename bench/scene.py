@@ -44,7 +44,7 @@ class PhysicsConfig:
 class SceneConfig:
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
-    table_half_size: tuple[float, float] = (0.4, 0.4)
+    table_half_size: tuple[float, float] = (0.6, 0.5)  # the drop point (0.3, 0) stays 30 cm from the edge
     table_thickness: float = 0.05
     drop_xy_range: float = 0.03  # object centre dropped uniformly within +-3 cm of the table centre
     drop_clearance: float = 0.01  # lowest point starts this far above the table

@@ -13,9 +13,9 @@ Protocol (TrialConfig holds every number):
  6. Lift by `lift_height`. Object no longer held, or not lifted clear of the table: `slipped`.
  7. Move sideways, at the lifted height, above the drop point (30 cm from the table centre).
     Object lost on the way: `dropped`.
- 8. Lower until the object's lowest point is `release_clearance` above the table, open;
-    the object must come to rest on the table within `drop_radius` of the drop point:
-    success, else `missed_drop`.
+ 8. Lower until the object's lowest point is `release_clearance` above the table, open,
+    retreat 8 cm up; the object must lie on the table within `drop_radius` of the drop
+    point: success, else `missed_drop`.
 Any MuJoCo warning or non-finite state: `sim_error`. A policy that raises: `policy_error`;
 one that returns nothing: `no_grasp`.
 """
@@ -63,7 +63,9 @@ class TrialConfig:
     t_lift: float = 0.55
     t_move: float = 0.6
     t_lower: float = 0.35
-    t_release: float = 0.6
+    t_release: float = 0.5
+    retreat_height: float = 0.08
+    t_retreat: float = 0.4
     waypoint_spacing: float = 0.02  # m between IK waypoints on straight-line moves
     # Labelling shortcuts (bench dataset): start at the pre-grasp pose instead of moving there
     # through free space, and/or stop after the lift (success = lifted and held).
@@ -310,10 +312,13 @@ class TrialEnv:
 
         def release() -> None:
             drop = max(0.0, self.object_lowest_z() - cfg.release_clearance)
+            low = self._above_drop - np.array([0, 0, drop])
             if drop > 0.005:
-                low = self._above_drop - np.array([0, 0, drop])
                 self._run(self._plan_line(self._above_drop, low, R), g.close_target, cfg.t_lower)
             self._run([self.target], g.max_opening / 2, cfg.t_release)
+            # Retreat straight up, so an object leaning on an open finger is let go too.
+            self._run(self._plan_line(low, low + np.array([0, 0, cfg.retreat_height]), R), g.max_opening / 2,
+                      cfg.t_retreat)
             p = self.object_pos()
             off = float(np.hypot(p[0] - cfg.drop_point[0], p[1] - cfg.drop_point[1]))
             _, _, table, _ = self.contacts()

@@ -115,9 +115,11 @@ def test_dropped_when_the_move_is_violent(shapes):
 def test_missed_drop_when_the_zone_is_tiny(shapes):
     box = shapes["box_4x6x14"]
     scene = make_scene(box, 0)
-    (short, axis), _ = horizontal_axes(scene, box.extents)
-    env = TrialEnv(box, SceneConfig(), TrialConfig(robot="floating", drop_radius=0.001))
-    result, _ = _run(env, scene, [Rectangle.parse(line_across(scene, axis, short + 0.01))])
+    (short, axis), (_, long_axis) = horizontal_axes(scene, box.extents)
+    env = TrialEnv(box, SceneConfig(), TrialConfig(robot="floating", drop_radius=0.01))
+    # held 3 cm off its centre: it is put down with its centre 3 cm from the drop point
+    line = line_across(scene, axis, short + 0.01, offset=long_axis * 0.03)
+    result, _ = _run(env, scene, [Rectangle.parse(line)])
     assert result.reason == "missed_drop" and result.object_rise_m > 0.15
 
 

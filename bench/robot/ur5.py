@@ -19,7 +19,7 @@ import numpy as np
 from bench.robot.gripper import GripperConfig, add_gripper
 from bench.scene import ROBOT_CONAFFINITY, ROBOT_CONTYPE
 
-BASE_POS = (0.0, -0.62, 0.0)  # beside the table edge (table half size 0.4), out of the camera's view
+BASE_POS = (0.0, -0.62, 0.0)  # beside the table edge (y = -0.5), out of the camera's view
 JOINTS = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
 # Tucked pose: wrist over y = -0.3..-0.45, above the table, outside the top camera's view.
 HOME = np.array([math.pi / 2, -2.0, 2.2, -1.77, -math.pi / 2, 0.0])
