@@ -28,8 +28,9 @@ def git_commit() -> str:
     try:
         here = Path(__file__).resolve().parent
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                               capture_output=True, text=True, timeout=5)
+        # results/ is output, not code: writing a run there does not make the code dirty
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!results"],
+                               cwd=here.parent, capture_output=True, text=True, timeout=5)
         if sha.returncode != 0:
             return "unknown"
         return sha.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
