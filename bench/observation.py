@@ -66,9 +66,3 @@ def write_observation(obs: Observation, out_dir: Path, prefix: str, extra: dict,
         paths["xml"].write_text(xml)
     return list(paths.values())
 
-
-def read_depth(path: Path) -> np.ndarray:
-    depth = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if depth is None:
-        raise FileNotFoundError(path)
-    return depth.astype(np.float32)

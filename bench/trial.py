@@ -115,6 +115,7 @@ class TrialEnv:
         self.robot.bind(self.model)
         self.grip = GripperHandles.from_model(self.model)
         self.obj_geoms = set(int(g) for g in object_geom_ids(self.model))
+        self._robot_geoms = set(int(g) for g in self.grip.robot_geoms)
         self.table_geom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "table")
         self.obj_adr = object_qpos_adr(self.model)
         self.obj_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "object")
@@ -156,7 +157,7 @@ class TrialEnv:
         """(left finger-object, right finger-object, object-table, robot-other) contacts."""
         left = right = table = robot = False
         fl, fr = self.grip.finger_geoms
-        robot_set = set(int(g) for g in self.grip.robot_geoms)
+        robot_set = self._robot_geoms
         for i in range(self.data.ncon):
             c = self.data.contact[i]
             a, b = int(c.geom1), int(c.geom2)
