@@ -18,11 +18,10 @@ import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import cv2
 import numpy as np
 from tqdm import tqdm
 
-from bench.datasets.jacquard import iter_jacquard, read_grasps_txt
+from bench.datasets.jacquard import iter_jacquard, read_depth, read_grasps_txt, read_mask, read_rgb
 from bench.errors import BenchError
 from bench.grasp import as_rectangle
 from bench.metrics.rect import rect_correct, rect_iou
@@ -66,9 +65,9 @@ def _generated_samples(data: Path, chosen: set[str] | None):
         if chosen is not None and key not in chosen:
             continue
         prefix = data / rec["folder"] / rec["image"]
-        rgb = cv2.cvtColor(cv2.imread(f"{prefix}_RGB.png"), cv2.COLOR_BGR2RGB)
-        depth = cv2.imread(f"{prefix}_perfect_depth.tiff", cv2.IMREAD_UNCHANGED).astype(np.float32)
-        mask = cv2.imread(f"{prefix}_mask.png", cv2.IMREAD_GRAYSCALE) > 0
+        rgb = read_rgb(Path(f"{prefix}_RGB.png"))
+        depth = read_depth(Path(f"{prefix}_perfect_depth.tiff"), rgb.shape[:2])
+        mask = read_mask(Path(f"{prefix}_mask.png"), rgb.shape[:2])
         truths = read_grasps_txt(f"{prefix}_grasps.txt")
         yield key, rec, PolicyInput(rgb, depth, mask, np.array(rec["K"]), np.array(rec["cam_pose"])), truths
 

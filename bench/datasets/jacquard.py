@@ -65,14 +65,14 @@ def write_grasps_txt(path: str | Path, rects: Iterable[Rectangle]) -> None:
     Path(path).write_text("".join(line + "\n" for line in lines))
 
 
-def _read_rgb(path: Path) -> np.ndarray:
+def read_rgb(path: Path) -> np.ndarray:
     img = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if img is None:
         raise BenchError(f"{path}: missing or not a readable image")
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)  # OpenCV decodes to BGR
 
 
-def _read_depth(path: Path, shape: tuple[int, int]) -> np.ndarray:
+def read_depth(path: Path, shape: tuple[int, int]) -> np.ndarray:
     d = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)  # keep the float32 samples as they are
     if d is None:
         raise BenchError(f"{path}: missing or not a readable depth image")
@@ -86,7 +86,7 @@ def _read_depth(path: Path, shape: tuple[int, int]) -> np.ndarray:
     return d.astype(np.float32, copy=False)
 
 
-def _read_mask(path: Path, shape: tuple[int, int]) -> np.ndarray | None:
+def read_mask(path: Path, shape: tuple[int, int]) -> np.ndarray | None:
     if not path.exists():
         return None
     m = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
@@ -138,11 +138,11 @@ def iter_jacquard(root: str | Path, object_ids: Iterable[str] | None = None) -> 
     for oid, d in dirs.items():
         for k in _image_keys(d):
             stem = f"{k}_{oid}"
-            rgb = _read_rgb(d / f"{stem}_RGB.png")
+            rgb = read_rgb(d / f"{stem}_RGB.png")
             shape = rgb.shape[:2]
             yield GraspSample(
                 image_id=stem, object_id=oid, rgb=rgb,
-                depth=_read_depth(d / f"{stem}_perfect_depth.tiff", shape),
-                mask=_read_mask(d / f"{stem}_mask.png", shape),
+                depth=read_depth(d / f"{stem}_perfect_depth.tiff", shape),
+                mask=read_mask(d / f"{stem}_mask.png", shape),
                 grasps=read_grasps_txt(d / f"{stem}_grasps.txt"),
                 source="jacquard")
