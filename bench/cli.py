@@ -86,7 +86,10 @@ def _run(args: argparse.Namespace) -> int:
 
     base = RunConfig().trial
     trial = replace(base, gripper=replace(base.gripper, jaw=args.jaw / 100))
-    cfg = RunConfig(policy=args.policy, objects=args.objects, units=args.units, poses=args.poses, seed=args.seed,
+    from bench.policy import parse_policy_options
+
+    cfg = RunConfig(policy=args.policy, policy_options=parse_policy_options(args.policy_opt), objects=args.objects,
+                    split=args.split or None, units=args.units, poses=args.poses, seed=args.seed,
                     robot=args.robot, limit=args.limit, allow_mask=args.allow_mask, scene=scene_config(args), trial=trial)
     out = Path(args.out or f"results/{args.policy.replace(':', '_').replace('.', '_')}_{args.objects.strip('/').replace('/', '_')}_{args.robot}")
     summary = run_benchmark(cfg, out)
@@ -114,7 +117,9 @@ def _dataset(args: argparse.Namespace) -> int:
 def _eval_rect(args: argparse.Namespace) -> int:
     from bench.eval_rect import RectEvalConfig, eval_rect
 
-    cfg = RectEvalConfig(policy=args.policy, split=args.split, split_kind=args.split_kind,
+    from bench.policy import parse_policy_options
+
+    cfg = RectEvalConfig(policy=args.policy, policy_options=parse_policy_options(args.policy_opt), split=args.split, split_kind=args.split_kind,
                          allow_mask=args.allow_mask, simulate=args.sim, robot=args.robot, units=args.units,
                          friction=args.friction, physics=args.physics)
     data = Path(args.data)
@@ -127,6 +132,37 @@ def _eval_rect(args: argparse.Namespace) -> int:
     if summary["agreement_with_simulation"]:
         print("agreement with simulated trials:", json.dumps(summary["agreement_with_simulation"]))
     print(f"results in {out}/")
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    import shutil
+
+    from bench.policy import TRAINERS, import_factory, parse_policy_options
+
+    if args.policy not in TRAINERS:
+        raise BenchError(f"no training task for '{args.policy}' (trainable: {', '.join(TRAINERS)})")
+    make_task = import_factory(args.policy, TRAINERS[args.policy])
+    try:
+        task = make_task(parse_policy_options(args.model_opt))
+    except ValueError as exc:
+        raise BenchError(f"bench train {args.policy}: {exc}") from None
+    from policies.training.loop import TrainConfig, train
+
+    cfg = TrainConfig(epochs=args.epochs, seed=args.seed, device=args.device, threads=args.threads,
+                      batch_size=args.batch_size)
+    out = Path(args.out or f"results/train/{args.policy}")
+    record = train(task, Path(args.data), out, cfg, resume=args.resume)
+    print(json.dumps({k: record[k] for k in ("epochs", "best_epoch", "best_validation", "wall_time_s")}, indent=1))
+    if args.install:
+        import policies
+
+        target = Path(policies.__file__).parent / args.policy.replace("-", "_") / "weights"
+        target.mkdir(parents=True, exist_ok=True)
+        for f in (out / "weights").iterdir():
+            shutil.copy2(f, target / f.name)
+        print(f"installed the weights into {target}/")
+    print(f"weights in {out / 'weights'}/ (checkpoint: {out / 'checkpoint.pt'})")
     return 0
 
 
@@ -146,6 +182,17 @@ def _add_units(p: argparse.ArgumentParser) -> None:
     p.add_argument("--units", default=None, choices=UNIT_CHOICES,
                    help="a folder's units (m, cm, mm, in keep its size) or sizing profile (jacquard: longest side "
                         "8-90 cm, the default for folders; graspable: 8-30 cm); default: the folder's graspbench.toml")
+
+
+def _add_policy_opt(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--policy-opt", action="append", default=[], metavar="KEY=VALUE",
+                   help="a policy option (repeatable), e.g. weights=PATH or centre_matching=false; recorded in summary.json")
+
+
+def add_physics_arguments(p: argparse.ArgumentParser) -> None:
+    """--units, --friction and --physics, for scripts (bench.dataset.agreement) that simulate too."""
+    _add_units(p)
+    _add_physics(p)
 
 
 def _add_physics(p: argparse.ArgumentParser, friction_default: float | None = 0.25) -> None:
@@ -169,6 +216,7 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {
     "trial": (_trial, "run one given grasp (Jacquard line, pixels) in one scene and print the outcome"),
     "run": (_run, "benchmark a policy: every object in K poses, closed-loop trials, tables and CI"),
     "dataset": (_dataset, "generate a Jacquard-style dataset labelled by simulated trials"),
+    "train": (_train, "train a learned policy's weights on a data set (seeded, checkpointed, resumable)"),
     "eval-rect": (_eval_rect, "rectangle metric (IoU > 25%, angle < 30 deg) on a dataset, with its agreement with trials"),
     "assets": (_assets, "decompose a set with CoACD into assets/ (what ships with the project)"),
     "compare": (_compare, "paired comparison of two runs of the same scenes: 2x2 table, exact McNemar p, per object"),
@@ -198,6 +246,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frames", default="", help="save a side view (PNG) after each phase into this folder")
     p = sub.add_parser("run", help=COMMANDS["run"][1])
     p.add_argument("--policy", default="centroid", help="registered name or package.module:Class")
+    _add_policy_opt(p)
+    p.add_argument("--split", default="", help="DATA_DIR:NAME: only the objects of a data set's object-wise "
+                                               "split (e.g. data/random500:test)")
     _add_set_args(p)
     _add_physics(p)
     p.add_argument("--poses", type=int, default=5, help="stable poses per object (5: see README, Statistics)")
@@ -221,6 +272,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p = sub.add_parser("eval-rect", help=COMMANDS["eval-rect"][1])
     p.add_argument("--policy", default="centroid")
+    _add_policy_opt(p)
     p.add_argument("--data", required=True, help="a dataset made by `bench dataset`, or a Jacquard folder")
     p.add_argument("--split", default="test", choices=["train", "val", "test", "all"])
     p.add_argument("--split-kind", default="object_wise", choices=["object_wise", "image_wise"])
@@ -235,6 +287,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--objects", default="ycb")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--limit", type=int, default=0)
+    p = sub.add_parser("train", help=COMMANDS["train"][1])
+    p.add_argument("policy", help="a trainable policy (ddnet)")
+    p.add_argument("--data", required=True, help="a data set made by `bench dataset` (or a Jacquard folder)")
+    p.add_argument("--epochs", type=int, default=40)
+    p.add_argument("--out", default="", help="checkpoints and weights (default results/train/POLICY)")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--batch-size", type=int, default=10)
+    p.add_argument("--device", default="auto", help="auto (CUDA if available), cpu or cuda")
+    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: all cores)")
+    p.add_argument("--model-opt", action="append", default=[], metavar="KEY=VALUE",
+                   help="model option (repeatable): backbone=hourglass|resnet, input_mode=rgd|rgbd|depth, "
+                        "input_size, channels, depth")
+    p.add_argument("--install", action="store_true",
+                   help="copy the weights into policies/POLICY/weights/ (what the package ships)")
     p = sub.add_parser("compare", help=COMMANDS["compare"][1])
     p.add_argument("run_a")
     p.add_argument("run_b")

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +37,7 @@ from bench.trial import TrialConfig, TrialEnv
 @dataclass(frozen=True)
 class RectEvalConfig:
     policy: str = "centroid"
+    policy_options: dict[str, str] = field(default_factory=dict)
     split: str = "test"  # train | val | test | all
     split_kind: str = "object_wise"  # object_wise | image_wise
     allow_mask: bool = True
@@ -122,7 +123,7 @@ def eval_rect(cfg: RectEvalConfig, data: Path, out: Path, show_progress: bool = 
     generated = (data / "scenes.jsonl").is_file()
     chosen = _selected(data, cfg) if generated or cfg.split != "all" else None
     samples = _generated_samples(data, chosen) if generated else _jacquard_samples(data)
-    policy = load_policy(cfg.policy)
+    policy = load_policy(cfg.policy, cfg.policy_options)
     sim = _Simulator(cfg, data) if generated and cfg.simulate else None
     rows, skipped = [], 0
     for key, rec, obs, truths in tqdm(list(samples), desc=f"eval-rect {cfg.policy}", unit="img",
@@ -153,7 +154,7 @@ def eval_rect(cfg: RectEvalConfig, data: Path, out: Path, show_progress: bool = 
     out.mkdir(parents=True, exist_ok=True)
     with (out / "trials.jsonl").open("w") as fh:
         fh.writelines(json.dumps(r) + "\n" for r in rows)
-    header = {"metric_name": "Rectangle metric", "policy": cfg.policy, "objects": str(data), "split": cfg.split,
+    header = {"metric_name": "Rectangle metric", "policy": cfg.policy, "policy_options": cfg.policy_options, "objects": str(data), "split": cfg.split,
               "split_kind": cfg.split_kind, "allow_mask": cfg.allow_mask, "skipped_without_ground_truth": skipped,
               "agreement_with_simulation": agreement(rows) if sim is not None else None,
               "config": {**cfg.__dict__}, "versions": package_versions(), "git_commit": git_commit()}

@@ -8,6 +8,8 @@ trial's seed. `obs` is a PolicyInput; its mask is None unless the run allows mas
 from __future__ import annotations
 
 import importlib
+import inspect
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -31,36 +33,101 @@ class Policy(Protocol):
     def plan(self, obs: PolicyInput) -> list[Grasp]: ...
 
 
-def _baseline(name: str) -> Callable[[], Any]:
-    def make() -> Any:
-        from policies import baselines
-
-        return getattr(baselines, name)()
-
-    return make
-
-
-POLICIES: dict[str, Callable[[], Any]] = {
-    "random": _baseline("RandomAntipodal"),
-    "centroid": _baseline("MaskCentroid"),
+# Built-in policies by import path, so that the framework never imports its plug-ins until
+# one is asked for (no bench <-> policies import cycle, and no torch for the baselines).
+# A value is "module:factory" or ("module:factory", preset options): a named variant.
+POLICIES: dict[str, str | tuple[str, dict[str, str]]] = {
+    "random": "policies.baselines:RandomAntipodal",
+    "centroid": "policies.baselines:MaskCentroid",
+    "ddnet": "policies.ddnet:DDNet",
+    "ddnet-no-orientation": ("policies.ddnet:DDNet", {"orientation_matching": "false"}),
+    "ddnet-no-centre": ("policies.ddnet:DDNet", {"centre_matching": "false"}),
+    "ddnet-no-matching": ("policies.ddnet:DDNet", {"orientation_matching": "false", "centre_matching": "false"}),
 }
 
 
-def load_policy(name: str) -> Any:
-    """A registered name, or `package.module:ClassName` for a user's policy."""
+# `bench train POLICY`: a function from --model-opt options to the policy's training task.
+TRAINERS: dict[str, str] = {
+    "ddnet": "policies.ddnet.train:make_task",
+}
+
+
+def parse_policy_options(pairs: list[str] | None) -> dict[str, str]:
+    """`--policy-opt KEY=VALUE` pairs (repeatable) as a dict; a later key wins."""
+    options: dict[str, str] = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise BenchError(f"--policy-opt {pair!r}: expected KEY=VALUE")
+        options[key.strip()] = value.strip()
+    return options
+
+
+def _coerce(name: str, key: str, value: Any, kind: Any) -> Any:
+    """A command-line string as the type the factory's parameter declares."""
+    if not isinstance(value, str):
+        return value
+    try:
+        if kind is bool or kind == "bool":
+            low = value.lower()
+            if low not in ("true", "false", "1", "0", "yes", "no"):
+                raise ValueError(value)
+            return low in ("true", "1", "yes")
+        if kind is int:
+            return int(value)
+        if kind is float:
+            return float(value)
+    except ValueError:
+        raise BenchError(f"policy '{name}': option {key}={value!r} is not a {getattr(kind, '__name__', kind)}") from None
+    return value
+
+
+def import_factory(name: str, path: str) -> Callable[..., Any]:
+    module_name, _, attr = path.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise BenchError(f"cannot import policy module '{module_name}': {exc}") from None
+    factory = getattr(module, attr, None)
+    if factory is None:
+        raise BenchError(f"module '{module_name}' has no '{attr}'")
+    return factory
+
+
+def resolve_policy(name: str, options: dict[str, str] | None = None) -> tuple[str, dict[str, str]]:
+    """The import path and the options (a variant's presets, then the user's) of a policy name."""
     if name in POLICIES:
-        return POLICIES[name]()
+        entry = POLICIES[name]
+        path, preset = (entry, {}) if isinstance(entry, str) else entry
+        return path, {**preset, **(options or {})}
     if ":" in name:
-        module_name, _, attr = name.partition(":")
-        try:
-            module = importlib.import_module(module_name)
-        except ImportError as exc:
-            raise BenchError(f"cannot import policy module '{module_name}': {exc}") from None
-        factory = getattr(module, attr, None)
-        if factory is None:
-            raise BenchError(f"module '{module_name}' has no '{attr}'")
-        policy = factory()
-        if not callable(getattr(policy, "plan", None)):
-            raise BenchError(f"'{name}' has no plan(obs) method")
-        return policy
+        return name, dict(options or {})
     raise BenchError(f"unknown policy '{name}' (known: {', '.join(POLICIES)}, or module:Class)")
+
+
+def load_policy(name: str, options: dict[str, str] | None = None) -> Any:
+    """A registered name, or `package.module:ClassName` for a user's policy, built with
+    `options` (strings from the command line are converted to the parameter's type)."""
+    path, opts = resolve_policy(name, options)
+    factory = import_factory(name, path)
+    if opts:
+        try:
+            hints = typing.get_type_hints(factory.__init__ if inspect.isclass(factory) else factory)
+            params = inspect.signature(factory).parameters
+        except (TypeError, ValueError, NameError):
+            hints, params = {}, {}
+        takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+        unknown = [k for k in opts if k not in params and not takes_any]
+        if unknown:
+            known = ", ".join(k for k, p in params.items() if p.kind is p.KEYWORD_OR_POSITIONAL) or "none"
+            raise BenchError(f"policy '{name}' has no option {', '.join(unknown)} (its options: {known})")
+        opts = {k: _coerce(name, k, v, hints.get(k, str)) for k, v in opts.items()}
+    try:
+        policy = factory(**opts)
+    except BenchError:
+        raise
+    except (OSError, ValueError) as exc:
+        raise BenchError(f"policy '{name}': {exc}") from None
+    if not callable(getattr(policy, "plan", None)):
+        raise BenchError(f"'{name}' has no plan(obs) method")
+    return policy

@@ -25,7 +25,9 @@ from bench.trial import FAILURE_REASONS, TrialConfig, TrialEnv, TrialResult
 @dataclass(frozen=True)
 class RunConfig:
     policy: str = "centroid"
+    policy_options: dict[str, str] = field(default_factory=dict)  # --policy-opt KEY=VALUE
     objects: str = "ycb"
+    split: str | None = None  # "DATA_DIR:NAME": only the objects of that data set's object-wise split
     units: str | None = None  # a folder's units or sizing profile (bench.objects.sets); None: its declaration
     poses: int = 5
     seed: int = 0
@@ -73,10 +75,27 @@ def trial_record(cfg: RunConfig, spec: ObjectSpec, pose: int, seed: int, scene, 
             **result.to_dict()}
 
 
+def objects_of_split(specs: list[ObjectSpec], split: str) -> list[ObjectSpec]:
+    """The specs whose objects are in `DATA_DIR:NAME`, the object-wise split NAME (train, val,
+    test) of a data set made by `bench dataset` (its splits.json)."""
+    folder, sep, name = split.rpartition(":")
+    path = Path(folder) / "splits.json"
+    if not sep or not path.is_file():
+        raise BenchError(f"--split {split!r}: expected DATA_DIR:NAME with DATA_DIR/splits.json")
+    try:
+        wanted = set(json.loads(path.read_text())["object_wise"]["objects"][name])
+    except (KeyError, json.JSONDecodeError):
+        raise BenchError(f"{path}: has no object-wise split '{name}'") from None
+    chosen = [s for s in specs if s.id in wanted]
+    if not chosen:
+        raise BenchError(f"{path}: none of the '{name}' objects is in this object set")
+    return chosen
+
+
 def _identity(config: dict) -> dict:
     """What every trial depends on; --limit and --poses only choose which trials exist, so a
     run can be extended in place."""
-    return {k: v for k, v in config.items() if k not in ("limit", "poses")}
+    return {k: v for k, v in config.items() if k not in ("limit", "poses", "split")}
 
 
 def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True) -> dict:
@@ -84,9 +103,11 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True) -> dict
     if cfg.trial.robot != cfg.robot:
         cfg = replace(cfg, trial=replace(cfg.trial, robot=cfg.robot))
     specs = resolve_set(cfg.objects, cfg.units)
+    if cfg.split:
+        specs = objects_of_split(specs, cfg.split)
     if cfg.limit:
         specs = specs[: cfg.limit]
-    policy = load_policy(cfg.policy)
+    policy = load_policy(cfg.policy, cfg.policy_options)
     out.mkdir(parents=True, exist_ok=True)
     config_doc = json.loads(json.dumps(asdict(cfg)))
     trials_path = out / "trials.jsonl"
@@ -144,7 +165,8 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True) -> dict
     rows = [t for t in read_trials(trials_path) if (t["object"], t["pose"]) in selected]
     trials = [t for t in rows if "skipped" not in t]
     skipped = [{k: t[k] for k in ("object", "pose", "scene_seed", "detail")} for t in rows if "skipped" in t]
-    header = {"metric_name": "Simulated grasp trials", "policy": cfg.policy, "objects": cfg.objects,
+    header = {"metric_name": "Simulated grasp trials", "policy": cfg.policy, "policy_options": cfg.policy_options,
+              "objects": cfg.objects,
               "robot": cfg.robot, "poses": cfg.poses, "seed": cfg.seed, "allow_mask": cfg.allow_mask,
               "config": config_doc, "versions": package_versions(), "git_commit": git_commit(),
               "rejected": rejected, "unsettled_scenes": skipped, "timing_means_s": timing_means(trials)}

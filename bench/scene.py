@@ -87,6 +87,11 @@ class SceneConfig:
     max_drop_attempts: int = 5  # drops (new orientations) before the scene is given up
 
 
+def physics_from_record(record: dict) -> PhysicsConfig:
+    """The PhysicsConfig that a recorded config (dataclasses.asdict, as JSON) was made with."""
+    return PhysicsConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in record.items()})
+
+
 @dataclass
 class Scene:
     obj: SimObject

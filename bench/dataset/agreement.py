@@ -16,22 +16,31 @@ from dataclasses import replace
 
 import numpy as np
 
+from bench.cli import add_physics_arguments, scene_config
+
 from bench.dataset.generate import DatasetConfig, _rounded
 from bench.dataset.sampler import sample_candidates
 from bench.objects.asset import build_object
 from bench.objects.sets import resolve_set
 from bench.runner import scene_seed
-from bench.scene import make_scene
+from bench.scene import SceneConfig, UnsettledScene, make_scene
 from bench.trial import TrialConfig, TrialEnv
 
 
-def measure(objects: str, limit: int, candidates: int, seed: int = 0) -> dict:
-    cfg = DatasetConfig(objects=objects, sampler=replace(DatasetConfig().sampler, candidates=candidates))
+def measure(objects: str, limit: int, candidates: int, seed: int = 0, units: str | None = None,
+            scene: SceneConfig | None = None) -> dict:
+    cfg = DatasetConfig(objects=objects, units=units, sampler=replace(DatasetConfig().sampler, candidates=candidates),
+                        scene=scene or SceneConfig())
     counts = {"both_success": 0, "both_fail": 0, "label_success_full_fail": 0, "label_fail_full_success": 0}
     t_label = t_full = 0.0
-    for spec in resolve_set(objects)[:limit]:
+    unsettled = []
+    for spec in resolve_set(objects, units)[:limit]:
         obj = build_object(spec)
-        scene = make_scene(obj, scene_seed(seed, spec.id, 0), cfg.scene)
+        try:
+            scene = make_scene(obj, scene_seed(seed, spec.id, 0), cfg.scene)
+        except UnsettledScene:  # never observed in motion: left out, and listed
+            unsettled.append(spec.id)
+            continue
         short = TrialEnv(obj, cfg.scene, cfg.trial)
         full = TrialEnv(obj, cfg.scene, TrialConfig(robot="floating"))
         short.reset(scene)
@@ -50,7 +59,7 @@ def measure(objects: str, limit: int, candidates: int, seed: int = 0) -> dict:
                   ("label_fail_full_success" if b else "both_fail")
             counts[key] += 1
     n = sum(counts.values())
-    return {**counts, "candidates": n, "agreement": round((counts["both_success"] + counts["both_fail"]) / n, 4),
+    return {**counts, "candidates": n, "unsettled_scenes_left_out": unsettled, "agreement": round((counts["both_success"] + counts["both_fail"]) / n, 4),
             "label_precision": round(counts["both_success"] / max(1, counts["both_success"] + counts["label_success_full_fail"]), 4),
             "label_ms": round(1000 * t_label / n, 1), "full_ms": round(1000 * t_full / n, 1)}
 
@@ -60,8 +69,9 @@ def main() -> None:
     p.add_argument("--objects", default="ycb")
     p.add_argument("--limit", type=int, default=10)
     p.add_argument("--candidates", type=int, default=40)
+    add_physics_arguments(p)
     a = p.parse_args()
-    print(json.dumps(measure(a.objects, a.limit, a.candidates), indent=1))
+    print(json.dumps(measure(a.objects, a.limit, a.candidates, units=a.units, scene=scene_config(a)), indent=1))
 
 
 if __name__ == "__main__":

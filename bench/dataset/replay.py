@@ -16,6 +16,7 @@ import numpy as np
 
 from bench.datasets.jacquard import read_grasps_txt
 from bench.results import read_trials
+from bench.scene import SceneConfig, physics_from_record
 from bench.single_trial import run_given_grasp
 
 
@@ -29,10 +30,23 @@ def sample_positives(data: Path, samples: int, seed: int) -> list[tuple[dict, st
     return [pairs[i] for i in sorted(idx)]
 
 
+def made_with(data: Path) -> tuple[str | None, SceneConfig]:
+    """The units and physics the data set was generated with (dataset.json), so that a
+    label is replayed under the conditions that made it; defaults if the file is absent."""
+    path = data / "dataset.json"
+    if not path.is_file():
+        return None, SceneConfig()
+    config = json.loads(path.read_text()).get("config", {})
+    physics = config.get("scene", {}).get("physics")
+    return config.get("units"), SceneConfig(physics=physics_from_record(physics)) if physics else SceneConfig()
+
+
 def replay(data: Path, samples: int = 100, seed: int = 0) -> dict:
     outcomes = []
+    units, scene_cfg = made_with(data)
     for rec, line in sample_positives(data, samples, seed):
-        out = run_given_grasp(rec["objects"], rec["object"], rec["scene_seed"], line, robot="floating")
+        out = run_given_grasp(rec["objects"], rec["object"], rec["scene_seed"], line, robot="floating",
+                              scene_cfg=scene_cfg, units=units)
         outcomes.append({"object": rec["object"], "image": rec["image"], "grasp": line,
                          "success": out["success"], "reason": out["reason"]})
     n = len(outcomes)

@@ -1,0 +1,102 @@
+"""DD-Net's training targets, painted from double-dot grasps at the network's output stride.
+
+Paper (Wang et al. 2021, Sec. "Data Labelling"): every fingertip c_i of every ground-truth
+grasp g spreads an unnormalised rotated Gaussian
+    s(p) = min(1, sum_g sum_i exp(-Q^T R(theta) Sigma^-1 R(theta)^T Q) / (sigma_x sigma_y)),
+    Q = p - c_i,  Sigma = diag(sigma_x, sigma_y)^2,
+with sigma_x = 1 along the grasp axis (so the label stays off the object) and
+sigma_y = 0.75 h across it, h the jaw size. Both sigmas and h are in output pixels here.
+
+With sigma_x * sigma_y > 1 an isolated fingertip would peak below 1 and never be a positive
+of the focal loss (positives are s == 1, CornerNet's convention); so the fingertip's own
+cell is set to 1, as CornerNet/CenterNet do with their normalised Gaussians.
+
+Each fingertip also gets its orientation (the unit vector from the fingertip to the grasp
+centre, regressed as cos and sin) and its sub-pixel offset (c/n - floor(c/n)) at its cell.
+The centre map is the same Gaussian with sigma 1 in both directions, plus centre offsets.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+SIGMA_ALONG = 1.0  # sigma_x, output pixels
+SIGMA_ACROSS_PER_JAW = 0.75  # sigma_y = 0.75 h
+CENTRE_SIGMA = 1.0
+
+
+@dataclass
+class DDTargets:
+    tip_heat: np.ndarray  # (H, W) float32 in [0, 1]
+    tip_offset: np.ndarray  # (2, H, W): dx, dy in cells
+    tip_orient: np.ndarray  # (2, H, W): cos, sin of the direction to the centre
+    tip_mask: np.ndarray  # (H, W) float32: 1 where offset/orientation are defined
+    centre_heat: np.ndarray  # (H, W)
+    centre_offset: np.ndarray  # (2, H, W)
+    centre_mask: np.ndarray  # (H, W)
+
+
+def _gaussians(grid_x: np.ndarray, grid_y: np.ndarray, centres: np.ndarray, axes: np.ndarray,
+               sigma_along: np.ndarray, sigma_across: np.ndarray) -> np.ndarray:
+    """Sum over points of exp(-(u^2/sx^2 + v^2/sy^2)) / (sx sy), u along the axis, v across."""
+    out = np.zeros(grid_x.shape, np.float64)
+    for start in range(0, len(centres), 256):  # chunks keep memory at 256 x H x W
+        c, a = centres[start:start + 256], axes[start:start + 256]
+        sx, sy = sigma_along[start:start + 256], sigma_across[start:start + 256]
+        dx = grid_x[None] - c[:, 0, None, None]
+        dy = grid_y[None] - c[:, 1, None, None]
+        u = dx * a[:, 0, None, None] + dy * a[:, 1, None, None]
+        v = -dx * a[:, 1, None, None] + dy * a[:, 0, None, None]
+        q = (u / sx[:, None, None]) ** 2 + (v / sy[:, None, None]) ** 2
+        out += (np.exp(-q) / (sx * sy)[:, None, None]).sum(axis=0)
+    return out
+
+
+def paint_targets(tips: np.ndarray, jaws: np.ndarray, shape: tuple[int, int], stride: int) -> DDTargets:
+    """Targets for grasps given as fingertip pairs `tips` (G, 2, 2) (grasp, fingertip, xy) in
+    input pixels and their jaw sizes `jaws` (G,) in input pixels, on an output grid `shape`."""
+    h, w = shape
+    t = DDTargets(np.zeros(shape, np.float32), np.zeros((2, h, w), np.float32), np.zeros((2, h, w), np.float32),
+                  np.zeros(shape, np.float32), np.zeros(shape, np.float32), np.zeros((2, h, w), np.float32),
+                  np.zeros(shape, np.float32))
+    tips = np.asarray(tips, np.float64).reshape(-1, 2, 2) / stride
+    jaws = np.asarray(jaws, np.float64).reshape(-1) / stride
+    if len(tips) == 0:
+        return t
+    centres = tips.mean(axis=1)
+    span = tips[:, 1] - tips[:, 0]
+    length = np.linalg.norm(span, axis=1)
+    keep = length > 1e-6
+    tips, jaws, centres, span, length = tips[keep], jaws[keep], centres[keep], span[keep], length[keep]
+    if len(tips) == 0:
+        return t
+    axis = span / length[:, None]
+    gy, gx = np.mgrid[0:h, 0:w].astype(np.float64)
+    # Gaussians are centred on the fingertip's cell: the peak is the positive, the offset the rest.
+    points = np.floor(tips.reshape(-1, 2))
+    point_axes = np.repeat(axis, 2, axis=0)
+    sigma_x = np.full(len(points), SIGMA_ALONG)
+    sigma_y = np.maximum(SIGMA_ACROSS_PER_JAW * np.repeat(jaws, 2), 1e-3)
+    t.tip_heat[:] = np.minimum(1.0, _gaussians(gx, gy, points, point_axes, sigma_x, sigma_y))
+    cells = np.floor(centres)
+    ones = np.full(len(cells), CENTRE_SIGMA)
+    t.centre_heat[:] = np.minimum(1.0, _gaussians(gx, gy, cells, axis, ones, ones))
+    # Cells, offsets and orientations of each fingertip (later grasps overwrite a shared cell).
+    to_centre = np.concatenate([axis, -axis], axis=0)  # tip 0 -> centre is +axis, tip 1 -> centre is -axis
+    flat_tips = np.concatenate([tips[:, 0], tips[:, 1]], axis=0)
+    cx, cy = np.floor(flat_tips[:, 0]).astype(int), np.floor(flat_tips[:, 1]).astype(int)
+    inside = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
+    cx, cy, frac, ori = cx[inside], cy[inside], flat_tips[inside] - np.floor(flat_tips[inside]), to_centre[inside]
+    t.tip_heat[cy, cx] = 1.0
+    t.tip_offset[:, cy, cx] = frac.T
+    t.tip_orient[:, cy, cx] = ori.T
+    t.tip_mask[cy, cx] = 1.0
+    mx, my = cells[:, 0].astype(int), cells[:, 1].astype(int)
+    inside = (mx >= 0) & (mx < w) & (my >= 0) & (my < h)
+    mx, my, frac = mx[inside], my[inside], (centres - cells)[inside]
+    t.centre_heat[my, mx] = 1.0
+    t.centre_offset[:, my, mx] = frac.T
+    t.centre_mask[my, mx] = 1.0
+    return t

@@ -1,0 +1,67 @@
+"""The `ddnet` policy: the shipped (or given) weights, the view transform, Algorithm 1."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from bench.errors import BenchError
+from bench.grasp import DoubleDot
+from bench.policy import PolicyInput
+from policies.common import metres_to_px
+from policies.ddnet.decode import DecodeConfig, decode
+from policies.ddnet.model import STRIDE, DDNetModel, ModelConfig
+from policies.training.views import apply_points, invert, network_input, scale_of, view_matrix
+from policies.training.weights import load_state, read_config
+
+SHIPPED_WEIGHTS = Path(__file__).parent / "weights"
+MAX_OPENING_M = 0.10  # the gripper's stroke (bench.robot.gripper.GripperConfig.max_opening)
+
+
+class DDNet:
+    """Options (`--policy-opt KEY=VALUE`): weights (a folder from `bench train ddnet`;
+    default: the shipped ones), orientation_matching, centre_matching, top_k,
+    orientation_threshold_deg, min_centre_score, threads (torch CPU threads, 0: leave as is)."""
+
+    def __init__(self, weights: str = "", orientation_matching: bool = True, centre_matching: bool = True,
+                 top_k: int = 70, orientation_threshold_deg: float = 30.0, min_centre_score: float = 0.1,
+                 threads: int = 0) -> None:
+        folder = Path(weights) if weights else SHIPPED_WEIGHTS
+        if not weights and not (folder / "model.safetensors").is_file():
+            raise BenchError(f"{folder}: no shipped DD-Net weights; train them with `bench train ddnet --data DIR`")
+        config = read_config(folder)
+        try:
+            self.model_cfg = ModelConfig(**config["model"])
+            decode_cfg = DecodeConfig(**config.get("decode", {}))
+        except (KeyError, TypeError) as exc:
+            raise BenchError(f"{folder}/config.json: not a DD-Net config ({exc})") from None
+        self.decode_cfg = replace(decode_cfg, orientation_matching=orientation_matching,
+                                  centre_matching=centre_matching, top_k=top_k,
+                                  orientation_threshold_deg=orientation_threshold_deg,
+                                  min_centre_score=min_centre_score)
+        if threads:
+            torch.set_num_threads(threads)
+        self.model = DDNetModel(self.model_cfg)
+        load_state(folder, self.model)
+        self.model.eval()
+        self.last_timing: dict[str, float] = {}
+
+    def plan(self, obs: PolicyInput) -> list[DoubleDot]:
+        t0 = time.perf_counter()
+        size = self.model_cfg.input_size
+        M = view_matrix(obs.depth.shape, size)
+        x = torch.from_numpy(network_input(obs.rgb, obs.depth, M, size, self.model_cfg.input_mode))[None]
+        with torch.inference_mode():
+            out = self.model(x)
+        t1 = time.perf_counter()
+        max_px = metres_to_px(MAX_OPENING_M, obs) * scale_of(M)
+        pairs = decode(out, STRIDE, max_px, self.decode_cfg)
+        Minv = invert(M)
+        p1, p2 = apply_points(Minv, pairs.p1), apply_points(Minv, pairs.p2)
+        self.last_timing = {"network_s": t1 - t0, "grouping_s": time.perf_counter() - t1}
+        return [DoubleDot((float(a[0]), float(a[1])), (float(b[0]), float(b[1])), float(s))
+                for a, b, s in zip(p1, p2, pairs.score)]

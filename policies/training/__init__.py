@@ -1,0 +1,2 @@
+"""Training machinery shared by graspbench's learned policies: data over bench.datasets and
+splits.json, view transforms and augmentation, the train loop with checkpoints, weights I/O."""

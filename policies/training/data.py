@@ -1,0 +1,60 @@
+"""Training images from a data set folder (`bench dataset` output or a Jacquard folder),
+read through bench.datasets, and the object-wise split of its splits.json."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from bench.dataset.splits import make_splits
+from bench.datasets.jacquard import iter_jacquard
+from bench.errors import BenchError
+
+
+@dataclass
+class TrainingImage:
+    key: str  # "<object_id>/<image_id>", the key of splits.json
+    object_id: str
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth: np.ndarray  # (H, W) float32 metres
+    tips: np.ndarray  # (G, 2, 2) fingertip pairs, source pixels
+    jaws: np.ndarray  # (G,) jaw sizes, source pixels
+    rects: list  # the ground-truth Rectangles (for the rectangle metric in validation)
+
+
+def read_splits(data: Path, seed: int = 0) -> dict:
+    """The data set's splits.json, or (a real Jacquard folder has none) a seeded object-wise split."""
+    path = data / "splits.json"
+    if path.is_file():
+        try:
+            return json.loads(path.read_text())
+        except json.JSONDecodeError:
+            raise BenchError(f"{path}: not valid JSON") from None
+    samples = [(s.object_id, f"{s.object_id}/{s.image_id}") for s in iter_jacquard(data)]
+    return make_splits(samples, seed)
+
+
+def load_images(data: Path, split: str, splits: dict, split_kind: str = "object_wise",
+                show_progress: bool = True) -> list[TrainingImage]:
+    """Every image of one split (train, val or test) with its grasps as fingertip pairs."""
+    try:
+        keys = set(splits[split_kind]["images"][split])
+        objects = sorted({k.split("/")[0] for k in keys})
+    except KeyError:
+        raise BenchError(f"{data}: splits.json has no {split_kind} split '{split}'") from None
+    images = []
+    for s in tqdm(iter_jacquard(data, objects), desc=f"read {split}", unit="img", disable=not show_progress,
+                  total=len(keys)):
+        key = f"{s.object_id}/{s.image_id}"
+        if key not in keys or s.depth is None:
+            continue
+        tips = np.array([[d.p1, d.p2] for d in (r.to_double_dot() for r in s.grasps)], np.float32).reshape(-1, 2, 2)
+        jaws = np.array([r.jaw for r in s.grasps], np.float32)
+        images.append(TrainingImage(key, s.object_id, s.rgb, s.depth, tips, jaws, list(s.grasps)))
+    if not images:
+        raise BenchError(f"{data}: the '{split}' split has no images")
+    return images

@@ -1,0 +1,176 @@
+"""`bench train`: the seeded, resumable training loop shared by the learned policies.
+
+A policy's training task (e.g. policies/ddnet/train.py) says how to build the model, turn
+images into batches, compute the loss and score validation images; this loop does the rest:
+object-wise split from splits.json, Adam, a progress bar (loss, validation figure, ETA), a
+checkpoint after every epoch (written atomically, so a killed process loses at most the
+epoch in progress) and `resume`. Epoch e shuffles and augments with the generator
+(seed, e), so a resumed run follows the same sequence as an uninterrupted one.
+The exported weights are those of the epoch with the best validation score.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from bench.errors import BenchError
+from bench.results import git_commit, package_versions
+from policies.training.data import TrainingImage, load_images, read_splits
+from policies.training.weights import save_weights
+
+CHECKPOINT = "checkpoint.pt"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    epochs: int = 40
+    batch_size: int = 10  # the DD-Net paper's
+    lr: float = 2.5e-4  # the DD-Net paper's (Adam)
+    seed: int = 0
+    device: str = "auto"  # auto: CUDA when there is one, else CPU
+    threads: int = 0  # torch CPU threads; 0: every core
+    max_val_images: int = 0  # 0: the whole validation split
+    split_kind: str = "object_wise"
+
+
+class TrainTask(Protocol):
+    name: str
+
+    def config(self) -> dict: ...  # what config.json records: enough to rebuild the model and decode
+
+    def build_model(self) -> torch.nn.Module: ...
+
+    def batch(self, images: list[TrainingImage], rng: np.random.Generator | None) -> tuple[torch.Tensor, dict]: ...
+
+    def loss(self, out: dict, targets: dict) -> tuple[torch.Tensor, dict[str, float]]: ...
+
+    def validate(self, model: torch.nn.Module, images: list[TrainingImage], device: torch.device) -> dict[str, float]: ...
+
+
+def pick_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def _to(targets: dict, device: torch.device) -> dict:
+    return {k: v.to(device) for k, v in targets.items()}
+
+
+def dataset_record(data: Path) -> dict:
+    """What made the data: the dataset.json of `bench dataset` (config, seed, commit) and the
+    command that reproduces it."""
+    path = data / "dataset.json"
+    if not path.is_file():
+        return {"path": str(data), "note": "no dataset.json (not made by `bench dataset`)"}
+    made = json.loads(path.read_text())
+    c = made.get("config", {})
+    cmd = (f"bench dataset --objects {c.get('objects')} --scenes-per-object {c.get('scenes_per_object')} "
+           f"--candidates {c.get('sampler', {}).get('candidates')} --seed {c.get('seed')}"
+           + (f" --limit {c['limit']}" if c.get("limit") else "") + (f" --units {c['units']}" if c.get("units") else "")
+           + f" --out {data}")
+    return {"path": str(data), "command": cmd, "seed": c.get("seed"), "git_commit": made.get("git_commit"),
+            "config": c}
+
+
+def _atomic_save(obj: Any, path: Path) -> None:
+    tmp = path.with_suffix(".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool = False,
+          show_progress: bool = True, images: dict[str, list[TrainingImage]] | None = None,
+          on_epoch_end: Callable[[int], None] | None = None) -> dict:
+    """Train (or resume) into `out`: checkpoint.pt every epoch, weights/ at the end.
+    Returns the training record (also written as weights/training.json)."""
+    data, out = Path(data), Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    identity = {"task": task.name, "task_config": task.config(), "train": asdict(cfg), "data": str(data)}
+    identity = json.loads(json.dumps(identity))
+    ckpt_path = out / CHECKPOINT
+    if ckpt_path.is_file() and not resume:
+        raise BenchError(f"{out}: holds a checkpoint already; pass --resume to continue it or use a new --out")
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    device = pick_device(cfg.device)
+    splits = read_splits(data, cfg.seed)
+    if images is None:
+        images = {name: load_images(data, name, splits, cfg.split_kind, show_progress) for name in ("train", "val")}
+    train_set, val_set = images["train"], images["val"]
+    if cfg.max_val_images:
+        val_set = val_set[: cfg.max_val_images]
+    torch.manual_seed(cfg.seed)
+    model = task.build_model().to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    state = {"epoch": 0, "history": [], "best": None, "best_state": None, "wall_s": 0.0}
+    if resume and ckpt_path.is_file():
+        ck = torch.load(ckpt_path, map_location=device, weights_only=False)
+        if ck["identity"] != identity:
+            raise BenchError(f"{ckpt_path}: was made with another config; use a new --out")
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        state = ck["state"]
+    steps_per_epoch = max(1, len(train_set) // cfg.batch_size)
+    bar = tqdm(total=cfg.epochs * steps_per_epoch, initial=state["epoch"] * steps_per_epoch,
+               desc=f"train {task.name}", unit="step", file=sys.stderr, disable=not show_progress)
+    for epoch in range(state["epoch"], cfg.epochs):
+        t0 = time.perf_counter()
+        rng = np.random.default_rng([cfg.seed, epoch])
+        order = rng.permutation(len(train_set))
+        model.train()
+        losses = []
+        for step in range(steps_per_epoch):
+            chosen = [train_set[i] for i in order[step * cfg.batch_size:(step + 1) * cfg.batch_size]]
+            x, targets = task.batch(chosen, rng)
+            loss, _ = task.loss(model(x.to(device)), _to(targets, device))
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            losses.append(float(loss.detach()))
+            bar.set_postfix(epoch=epoch + 1, loss=f"{np.mean(losses[-20:]):.3f}",
+                            val=f"{state['best']['score']:.3f}" if state["best"] else "-")
+            bar.update(1)
+        model.eval()
+        with torch.no_grad():
+            figures = task.validate(model, val_set, device)
+        entry = {"epoch": epoch + 1, "train_loss": round(float(np.mean(losses)), 5),
+                 **{k: round(float(v), 5) for k, v in figures.items()}}
+        state["history"].append(entry)
+        if state["best"] is None or figures["score"] > state["best"]["score"]:
+            state["best"] = entry
+            state["best_state"] = copy.deepcopy({k: v.cpu() for k, v in model.state_dict().items()})
+        state["epoch"] = epoch + 1
+        state["wall_s"] += time.perf_counter() - t0
+        _atomic_save({"identity": identity, "model": model.state_dict(), "optimizer": opt.state_dict(),
+                      "state": state}, ckpt_path)
+        tqdm.write(f"epoch {epoch + 1}/{cfg.epochs}: " + json.dumps(entry), file=sys.stderr)
+        if on_epoch_end is not None:
+            on_epoch_end(epoch + 1)
+    bar.close()
+    export = task.build_model()
+    export.load_state_dict(state["best_state"])
+    record = {"policy": task.name, "dataset": dataset_record(data),
+              "split": {"kind": cfg.split_kind, "seed": splits.get("seed"), "train_images": len(train_set),
+                        "val_images": len(val_set),
+                        "train_objects": len({i.object_id for i in train_set}),
+                        "val_objects": len({i.object_id for i in val_set})},
+              "train": asdict(cfg), "epochs": state["epoch"], "best_epoch": state["best"]["epoch"],
+              "final_validation": state["history"][-1], "best_validation": state["best"],
+              "history": state["history"], "wall_time_s": round(state["wall_s"], 1),
+              "device": str(device), "threads": torch.get_num_threads(),
+              "git_commit": git_commit(), "versions": package_versions()}
+    save_weights(out / "weights", export, task.config(), record)
+    return record
