@@ -9,8 +9,10 @@ POSES ?= 5
 SEED ?= 0
 JAW ?= 2
 OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
+DATA ?= data/random300
+EPOCHS ?= 40
 
-.PHONY: setup test test-slow bench assets perf perf-dataset clean
+.PHONY: setup test test-slow bench assets perf perf-plan perf-dataset sensitivity data train clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +39,22 @@ assets: setup
 
 perf: setup
 	$(BIN)/python -m bench.perf
+
+# The learned policies' training data: 300 `random` objects x 2 scenes, 48 labelled candidates each.
+data: setup
+	$(BIN)/bench dataset --objects random --scenes-per-object 2 --limit 300 --candidates 48 --out $(DATA)
+
+# Train a learned policy on $(DATA); RESUME=1 continues results/train/$(POLICY)/checkpoint.pt.
+train: setup
+	$(BIN)/bench train $(POLICY) --data $(DATA) --epochs $(EPOCHS) --out results/train/$(POLICY) $(if $(RESUME),--resume)
+
+# Friction x solver sensitivity of centroid and random (12 UR5 runs of 78 YCB objects x 2 poses, ~12 min).
+sensitivity: setup
+	$(BIN)/python -m bench.sensitivity
+
+# Planning latency of a policy (median over 200 observations, 2 threads): make perf-plan POLICY=ddnet
+perf-plan: setup
+	$(BIN)/python -m bench.plan_latency --policy $(POLICY) --observations 200 --threads 2
 
 perf-dataset: setup
 	$(BIN)/python -m bench.dataset.throughput

@@ -29,6 +29,7 @@ def measure(objects: str, limit: int, poses: int) -> dict:
             summary = run_benchmark(cfg, Path(tmp), show_progress=False)
             wall = time.perf_counter() - t0
             rows = [json.loads(line) for line in (Path(tmp) / "trials.jsonl").read_text().splitlines()]
+            rows = [r for r in rows if "skipped" not in r]  # unsettled scenes were never trials
         phases = ("pregrasp", "approach", "close", "lift", "move", "release")
         full = [r for r in rows if all(p in r["timings"] for p in phases)]
         physics = [sum(r["timings"][p] for p in phases) for r in full]

@@ -144,7 +144,7 @@ def test_resume_continues_a_checkpoint_like_an_uninterrupted_run(tmp_path: Path)
     with pytest.raises(BenchError, match="--resume"):
         train(task, data, tmp_path / "part", cfg, show_progress=False)
     with pytest.raises(BenchError, match="another config"):
-        train(task, data, tmp_path / "part", TrainConfig(epochs=3, batch_size=2, lr=1e-3, threads=1),
+        train(task, data, tmp_path / "part", TrainConfig(epochs=2, batch_size=2, lr=1e-3, threads=1),
               resume=True, show_progress=False)
     resumed = train(task, data, tmp_path / "part", cfg, resume=True, show_progress=False)
     assert resumed["epochs"] == 2

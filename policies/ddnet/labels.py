@@ -38,19 +38,23 @@ class DDTargets:
     centre_mask: np.ndarray  # (H, W)
 
 
-def _gaussians(grid_x: np.ndarray, grid_y: np.ndarray, centres: np.ndarray, axes: np.ndarray,
-               sigma_along: np.ndarray, sigma_across: np.ndarray) -> np.ndarray:
-    """Sum over points of exp(-(u^2/sx^2 + v^2/sy^2)) / (sx sy), u along the axis, v across."""
-    out = np.zeros(grid_x.shape, np.float64)
-    for start in range(0, len(centres), 256):  # chunks keep memory at 256 x H x W
-        c, a = centres[start:start + 256], axes[start:start + 256]
-        sx, sy = sigma_along[start:start + 256], sigma_across[start:start + 256]
-        dx = grid_x[None] - c[:, 0, None, None]
-        dy = grid_y[None] - c[:, 1, None, None]
-        u = dx * a[:, 0, None, None] + dy * a[:, 1, None, None]
-        v = -dx * a[:, 1, None, None] + dy * a[:, 0, None, None]
-        q = (u / sx[:, None, None]) ** 2 + (v / sy[:, None, None]) ** 2
-        out += (np.exp(-q) / (sx * sy)[:, None, None]).sum(axis=0)
+def _gaussians(shape: tuple[int, int], centres: np.ndarray, axes: np.ndarray, sigma_along: np.ndarray,
+               sigma_across: np.ndarray) -> np.ndarray:
+    """Sum over points of exp(-(u^2/sx^2 + v^2/sy^2)) / (sx sy), u along the axis, v across;
+    each point is painted in a window of 3 sigma (beyond it the value is below 1e-4)."""
+    h, w = shape
+    out = np.zeros(shape, np.float64)
+    for (cx, cy), (ax, ay), sx, sy in zip(centres, axes, sigma_along, sigma_across):
+        r = int(np.ceil(3 * max(sx, sy)))
+        x0, x1 = max(0, int(cx) - r), min(w, int(cx) + r + 1)
+        y0, y1 = max(0, int(cy) - r), min(h, int(cy) + r + 1)
+        if x0 >= x1 or y0 >= y1:
+            continue
+        dx = np.arange(x0, x1)[None, :] - cx
+        dy = np.arange(y0, y1)[:, None] - cy
+        u = dx * ax + dy * ay
+        v = -dx * ay + dy * ax
+        out[y0:y1, x0:x1] += np.exp(-((u / sx) ** 2 + (v / sy) ** 2)) / (sx * sy)
     return out
 
 
@@ -73,16 +77,15 @@ def paint_targets(tips: np.ndarray, jaws: np.ndarray, shape: tuple[int, int], st
     if len(tips) == 0:
         return t
     axis = span / length[:, None]
-    gy, gx = np.mgrid[0:h, 0:w].astype(np.float64)
     # Gaussians are centred on the fingertip's cell: the peak is the positive, the offset the rest.
     points = np.floor(tips.reshape(-1, 2))
     point_axes = np.repeat(axis, 2, axis=0)
     sigma_x = np.full(len(points), SIGMA_ALONG)
     sigma_y = np.maximum(SIGMA_ACROSS_PER_JAW * np.repeat(jaws, 2), 1e-3)
-    t.tip_heat[:] = np.minimum(1.0, _gaussians(gx, gy, points, point_axes, sigma_x, sigma_y))
+    t.tip_heat[:] = np.minimum(1.0, _gaussians(shape, points, point_axes, sigma_x, sigma_y))
     cells = np.floor(centres)
     ones = np.full(len(cells), CENTRE_SIGMA)
-    t.centre_heat[:] = np.minimum(1.0, _gaussians(gx, gy, cells, axis, ones, ones))
+    t.centre_heat[:] = np.minimum(1.0, _gaussians(shape, cells, axis, ones, ones))
     # Cells, offsets and orientations of each fingertip (later grasps overwrite a shared cell).
     to_centre = np.concatenate([axis, -axis], axis=0)  # tip 0 -> centre is +axis, tip 1 -> centre is -axis
     flat_tips = np.concatenate([tips[:, 0], tips[:, 1]], axis=0)

@@ -98,7 +98,10 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
     Returns the training record (also written as weights/training.json)."""
     data, out = Path(data), Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    identity = {"task": task.name, "task_config": task.config(), "train": asdict(cfg), "data": str(data)}
+    # --epochs is the target, not part of what an epoch depends on: a run can be extended,
+    # or cut short by resuming it with a smaller --epochs (it then exports what it has).
+    identity = {"task": task.name, "task_config": task.config(),
+                "train": {k: v for k, v in asdict(cfg).items() if k != "epochs"}, "data": str(data)}
     identity = json.loads(json.dumps(identity))
     ckpt_path = out / CHECKPOINT
     if ckpt_path.is_file() and not resume:
@@ -160,6 +163,8 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
         if on_epoch_end is not None:
             on_epoch_end(epoch + 1)
     bar.close()
+    if state["best_state"] is None:
+        raise BenchError(f"{out}: no epoch finished, nothing to export")
     export = task.build_model()
     export.load_state_dict(state["best_state"])
     record = {"policy": task.name, "dataset": dataset_record(data),
@@ -167,7 +172,7 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
                         "val_images": len(val_set),
                         "train_objects": len({i.object_id for i in train_set}),
                         "val_objects": len({i.object_id for i in val_set})},
-              "train": asdict(cfg), "epochs": state["epoch"], "best_epoch": state["best"]["epoch"],
+              "train": {**asdict(cfg), "epochs": state["epoch"]}, "epochs": state["epoch"], "best_epoch": state["best"]["epoch"],
               "final_validation": state["history"][-1], "best_validation": state["best"],
               "history": state["history"], "wall_time_s": round(state["wall_s"], 1),
               "device": str(device), "threads": torch.get_num_threads(),
