@@ -9,7 +9,7 @@ POSES ?= 5
 SEED ?= 0
 JAW ?= 2
 OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
-DATA ?= data/random300
+DATA ?= data/random400
 EPOCHS ?= 40
 
 .PHONY: setup test test-slow bench assets perf perf-plan perf-dataset sensitivity data train clean
@@ -40,9 +40,9 @@ assets: setup
 perf: setup
 	$(BIN)/python -m bench.perf
 
-# The learned policies' training data: 300 `random` objects x 2 scenes, 48 labelled candidates each.
+# The learned policies' training data: 400 `random` objects x 2 scenes, 48 labelled candidates each.
 data: setup
-	$(BIN)/bench dataset --objects random --scenes-per-object 2 --limit 300 --candidates 48 --out $(DATA)
+	$(BIN)/bench dataset --objects random --scenes-per-object 2 --limit 400 --candidates 48 --out $(DATA)
 
 # Train a learned policy on $(DATA); RESUME=1 continues results/train/$(POLICY)/checkpoint.pt.
 train: setup

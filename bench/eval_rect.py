@@ -158,6 +158,8 @@ def eval_rect(cfg: RectEvalConfig, data: Path, out: Path, show_progress: bool = 
               "split_kind": cfg.split_kind, "allow_mask": cfg.allow_mask, "skipped_without_ground_truth": skipped,
               "agreement_with_simulation": agreement(rows) if sim is not None else None,
               "config": {**cfg.__dict__}, "versions": package_versions(), "git_commit": git_commit()}
+    if callable(getattr(policy, "describe", None)):
+        header["policy_info"] = policy.describe()
     summary = summarize(rows, header)
     write_summary(summary, out)
     write_tables(summary, rows, out)

@@ -119,7 +119,7 @@ def load_policy(name: str, options: dict[str, str] | None = None) -> Any:
         takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
         unknown = [k for k in opts if k not in params and not takes_any]
         if unknown:
-            known = ", ".join(k for k, p in params.items() if p.kind is p.KEYWORD_OR_POSITIONAL) or "none"
+            known = ", ".join(k for k, p in params.items() if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)) or "none"
             raise BenchError(f"policy '{name}' has no option {', '.join(unknown)} (its options: {known})")
         opts = {k: _coerce(name, k, v, hints.get(k, str)) for k, v in opts.items()}
     try:

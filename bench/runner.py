@@ -170,6 +170,8 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True) -> dict
               "robot": cfg.robot, "poses": cfg.poses, "seed": cfg.seed, "allow_mask": cfg.allow_mask,
               "config": config_doc, "versions": package_versions(), "git_commit": git_commit(),
               "rejected": rejected, "unsettled_scenes": skipped, "timing_means_s": timing_means(trials)}
+    if callable(getattr(policy, "describe", None)):
+        header["policy_info"] = policy.describe()
     summary = summarize(trials, header)
     write_summary(summary, out)
     write_tables(summary, trials, out)

@@ -48,7 +48,23 @@ class DDNet:
         self.model = DDNetModel(self.model_cfg)
         load_state(folder, self.model)
         self.model.eval()
+        self.folder = folder
         self.last_timing: dict[str, float] = {}
+
+    def describe(self) -> dict:
+        """Which weights planned (recorded in summary.json): their hash and training record."""
+        import hashlib
+        import json
+
+        info = {"weights": str(self.folder),
+                "sha256": hashlib.sha256((self.folder / "model.safetensors").read_bytes()).hexdigest(),
+                "decode": {k: getattr(self.decode_cfg, k) for k in self.decode_cfg.__dataclass_fields__}}
+        record = self.folder / "training.json"
+        if record.is_file():
+            r = json.loads(record.read_text())
+            info["training"] = {"dataset_command": r.get("dataset", {}).get("command"),
+                                "best_epoch": r.get("best_epoch"), "git_commit": r.get("git_commit")}
+        return info
 
     def plan(self, obs: PolicyInput) -> list[DoubleDot]:
         t0 = time.perf_counter()
