@@ -118,7 +118,8 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
     torch.manual_seed(cfg.seed)
     model = task.build_model().to(device)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    state = {"epoch": 0, "history": [], "best": None, "best_state": None, "wall_s": 0.0}
+    # The code that trains is the code at the start (a resumed run keeps its first commit).
+    state = {"epoch": 0, "history": [], "best": None, "best_state": None, "wall_s": 0.0, "git_commit": git_commit()}
     if resume and ckpt_path.is_file():
         ck = torch.load(ckpt_path, map_location=device, weights_only=False)
         if ck["identity"] != identity:
@@ -176,6 +177,6 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
               "final_validation": state["history"][-1], "best_validation": state["best"],
               "history": state["history"], "wall_time_s": round(state["wall_s"], 1),
               "device": str(device), "threads": torch.get_num_threads(),
-              "git_commit": git_commit(), "versions": package_versions()}
+              "git_commit": state.get("git_commit", git_commit()), "versions": package_versions()}
     save_weights(out / "weights", export, task.config(), record)
     return record
