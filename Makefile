@@ -12,7 +12,7 @@ OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 DATA ?= data/random400
 EPOCHS ?= 40
 
-.PHONY: setup test test-slow bench assets perf perf-plan perf-dataset sensitivity data train clean
+.PHONY: setup test test-slow bench assets perf perf-plan perf-dataset sensitivity data train ddnet-results clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -47,6 +47,21 @@ data: setup
 # Train a learned policy on $(DATA); RESUME=1 continues results/train/$(POLICY)/checkpoint.pt.
 train: setup
 	$(BIN)/bench train $(POLICY) --data $(DATA) --epochs $(EPOCHS) --out results/train/$(POLICY) $(if $(RESUME),--resume)
+
+# DD-Net's README figures (about 25 min on 2 cores): YCB on both robots, the paper's
+# grouping ablation, the test split's objects, the rectangle metric and the paired comparisons.
+B := results/baselines
+ddnet-results: setup
+	$(BIN)/bench run --policy ddnet --objects ycb --robot ur5 --poses 5 --out $(B)/ddnet_ycb_ur5
+	$(BIN)/bench run --policy ddnet --objects ycb --robot floating --poses 5 --out $(B)/ddnet_ycb_floating
+	for v in ddnet-no-orientation ddnet-no-centre ddnet-no-matching; do \
+	  $(BIN)/bench run --policy $$v --objects ycb --robot ur5 --poses 5 --out $(B)/$${v}_ycb_ur5 || exit 1; done
+	for p in ddnet centroid random; do \
+	  $(BIN)/bench run --policy $$p --objects random --split $(DATA):test --robot ur5 --poses 2 --out $(B)/$${p}_random-test_ur5 || exit 1; \
+	  $(BIN)/bench eval-rect --policy $$p --data $(DATA) --split test --out $(B)/rect_$${p}_random-test || exit 1; done
+	$(BIN)/bench compare $(B)/ddnet_ycb_ur5 $(B)/centroid_ycb_ur5
+	$(BIN)/bench compare $(B)/ddnet_ycb_floating $(B)/centroid_ycb_floating
+	$(BIN)/bench compare $(B)/ddnet_random-test_ur5 $(B)/centroid_random-test_ur5
 
 # Friction x solver sensitivity of centroid and random (12 UR5 runs of 78 YCB objects x 2 poses, ~12 min).
 sensitivity: setup

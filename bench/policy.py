@@ -49,6 +49,8 @@ POLICIES: dict[str, str | tuple[str, dict[str, str]]] = {
 # `bench train POLICY`: a function from --model-opt options to the policy's training task.
 TRAINERS: dict[str, str] = {
     "ddnet": "policies.ddnet.train:make_task",
+    "ggcnn": "policies.rectangle.train:make_ggcnn_task",
+    "grconvnet": "policies.rectangle.train:make_grconvnet_task",
 }
 
 
