@@ -155,9 +155,9 @@ def _train(args: argparse.Namespace) -> int:
     record = train(task, Path(args.data), out, cfg, resume=args.resume)
     print(json.dumps({k: record[k] for k in ("epochs", "best_epoch", "best_validation", "wall_time_s")}, indent=1))
     if args.install:
-        import policies
+        from bench.policy import resolve_policy
 
-        target = Path(policies.__file__).parent / args.policy.replace("-", "_") / "weights"
+        target = Path(import_factory(args.policy, resolve_policy(args.policy)[0]).shipped)
         target.mkdir(parents=True, exist_ok=True)
         for f in (out / "weights").iterdir():
             shutil.copy2(f, target / f.name)

@@ -27,6 +27,8 @@ class DDNet:
     default: the shipped ones), orientation_matching, centre_matching, top_k,
     orientation_threshold_deg, min_centre_score, threads (torch CPU threads, 0: leave as is)."""
 
+    shipped = SHIPPED_WEIGHTS  # where `bench train ddnet --install` puts the weights
+
     def __init__(self, weights: str = "", orientation_matching: bool = True, centre_matching: bool = True,
                  top_k: int = 70, orientation_threshold_deg: float = 30.0, min_centre_score: float = 0.1,
                  threads: int = 0) -> None:

@@ -1,0 +1,86 @@
+"""The `ggcnn` and `grconvnet` policies: weights from `bench train`, the view transform, the
+four maps, and the shared decoder (policies/rectangle/maps.py)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import torch
+
+from bench.errors import BenchError
+from bench.grasp import Rectangle
+from bench.policy import PolicyInput
+from policies.common import metres_to_px
+from policies.rectangle.maps import RectDecodeConfig, decode_rect_maps
+from policies.rectangle.nets import MAP_NAMES, RectNetConfig, build_rectnet
+from policies.rectangle.train import transform_rect
+from policies.training.views import invert, network_input, view_matrix
+from policies.training.weights import load_state, read_config
+
+JAW_M = 0.02  # the benchmark's default jaw, for the Rectangle's jaw size
+
+
+class RectMapPolicy:
+    """Options: weights (a `bench train` folder; default: the shipped ones), threshold,
+    min_distance_px, threads."""
+
+    shipped: Path = Path()
+    name = "rectangle"
+
+    def __init__(self, weights: str = "", threshold: float = -1.0, min_distance_px: int = -1, threads: int = 0) -> None:
+        folder = Path(weights) if weights else self.shipped
+        if not weights and not (folder / "model.safetensors").is_file():
+            raise BenchError(f"{folder}: no shipped {self.name} weights; train them with "
+                             f"`bench train {self.name} --data DIR`")
+        config = read_config(folder)
+        try:
+            self.model_cfg = RectNetConfig(**config["model"])
+            decode = RectDecodeConfig(**config.get("decode", {}))
+        except (KeyError, TypeError) as exc:
+            raise BenchError(f"{folder}/config.json: not a {self.name} config ({exc})") from None
+        if threshold >= 0:
+            decode = replace(decode, threshold=threshold)
+        if min_distance_px >= 0:
+            decode = replace(decode, min_distance_px=min_distance_px)
+        self.decode_cfg = decode
+        if threads:
+            torch.set_num_threads(threads)
+        self.model = build_rectnet(self.model_cfg)
+        load_state(folder, self.model)
+        self.model.eval()
+        self.folder = folder
+        self.last_timing: dict[str, float] = {}
+
+    def describe(self) -> dict:
+        import hashlib
+
+        return {"weights": str(self.folder),
+                "sha256": hashlib.sha256((self.folder / "model.safetensors").read_bytes()).hexdigest()}
+
+    def plan(self, obs: PolicyInput) -> list[Rectangle]:
+        t0 = time.perf_counter()
+        size = self.model_cfg.input_size
+        M = view_matrix(obs.depth.shape, size)
+        x = torch.from_numpy(network_input(obs.rgb, obs.depth, M, size, self.model_cfg.input_mode))[None]
+        with torch.inference_mode():
+            out = self.model(x)
+        t1 = time.perf_counter()
+        maps = {k: out[k][0, 0].numpy() for k in MAP_NAMES}
+        rects = decode_rect_maps(maps["quality"], maps["cos2"], maps["sin2"], maps["width"], 1.0, self.decode_cfg)
+        Minv = invert(M)
+        jaw = metres_to_px(JAW_M, obs)
+        grasps = [replace(transform_rect(r, Minv), jaw=jaw) for r in rects]
+        self.last_timing = {"network_s": t1 - t0, "grouping_s": time.perf_counter() - t1}
+        return grasps
+
+
+class GGCNN(RectMapPolicy):
+    shipped = Path(__file__).parent / "weights" / "ggcnn"
+    name = "ggcnn"
+
+
+class GRConvNet(RectMapPolicy):
+    shipped = Path(__file__).parent / "weights" / "grconvnet"
+    name = "grconvnet"
