@@ -85,7 +85,8 @@ def _run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     base = RunConfig().trial
-    trial = replace(base, gripper=replace(base.gripper, jaw=args.jaw / 100))
+    trial = replace(base, gripper=replace(base.gripper, jaw=args.jaw / 100), replan_hz=args.replan_hz,
+                    nudge=args.nudge)
     from bench.policy import parse_policy_options
 
     cfg = RunConfig(policy=args.policy, policy_options=parse_policy_options(args.policy_opt), objects=args.objects,
@@ -260,6 +261,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="give policies the object mask (Jacquard does); recorded with results")
     p.add_argument("--jaw", type=float, default=2.0, choices=[1.0, 2.0, 3.0, 4.0, 6.0],
                    help="finger width in cm (Jacquard's jaw sizes)")
+    p.add_argument("--replan-hz", type=float, default=0.0,
+                   help="closed loop: re-plan from a wrist camera this often during the approach (0: open loop)")
+    p.add_argument("--nudge", default="none", choices=["none", "push", "turn"],
+                   help="push or turn the object (seeded) after the first observation, so an open-loop plan goes stale")
     p = sub.add_parser("dataset", help=COMMANDS["dataset"][1])
     p.add_argument("--objects", default="random")
     _add_units(p)

@@ -40,6 +40,38 @@ def observe(model: mujoco.MjModel, data: mujoco.MjData, cfg: SceneConfig, meta: 
     return Observation(rgb=rgb, depth=depth, mask=mask, K=cam.K, cam_pose=cam.pose, meta=meta or {})
 
 
+# Geom group that the renderer never draws (bench.render.VISUAL_GROUPS leaves it out).
+_HIDDEN_GROUP = 5
+
+
+def observe_from(model: mujoco.MjModel, data: mujoco.MjData, cfg: SceneConfig, cam_pose: np.ndarray,
+                 hidden_geoms: np.ndarray | list[int] = (), meta: dict | None = None) -> Observation:
+    """Render the observation camera from another pose (a wrist camera): same intrinsics,
+    world-from-camera `cam_pose` in OpenCV axes; `hidden_geoms` (the robot) are not drawn,
+    as if the camera were mounted with the fingers out of its view. The camera's own pose
+    is restored afterwards, so the fixed observation is unchanged."""
+    cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, CAMERA)
+    saved_pos, saved_quat = model.cam_pos[cam_id].copy(), model.cam_quat[cam_id].copy()
+    hidden = np.asarray(list(hidden_geoms), int)
+    saved_groups = model.geom_group[hidden].copy()
+    # MuJoCo cameras look along their -z with +y up: OpenCV axes times diag(1, -1, -1).
+    R_mj = cam_pose[:3, :3] @ np.diag([1.0, -1.0, -1.0])
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, R_mj.reshape(-1))
+    try:
+        model.cam_pos[cam_id], model.cam_quat[cam_id] = cam_pose[:3, 3], quat
+        model.geom_group[hidden] = _HIDDEN_GROUP
+        mujoco.mj_camlight(model, data)
+        cam = cfg.camera
+        rgb, depth, geom_ids = shared_renderer(cam.width, cam.image_height).render(model, data, CAMERA)
+    finally:
+        model.cam_pos[cam_id], model.cam_quat[cam_id] = saved_pos, saved_quat
+        model.geom_group[hidden] = saved_groups
+        mujoco.mj_camlight(model, data)
+    mask = np.isin(geom_ids, object_geom_ids(model))
+    return Observation(rgb=rgb, depth=depth, mask=mask, K=cfg.camera.K, cam_pose=cam_pose.copy(), meta=meta or {})
+
+
 def file_safe(object_id: str) -> str:
     """Ids may hold slashes (paths in a folder set): make them one file-name component."""
     return re.sub(r"[^A-Za-z0-9._-]", "_", object_id.replace("/", "__"))

@@ -64,7 +64,8 @@ def run_one(env: TrialEnv, scene, policy, seed: int, allow_mask: bool) -> TrialR
         return TrialResult(False, "policy_error", detail=f"{type(exc).__name__}: {exc}",
                            timings={"render": t_render, "plan": time.perf_counter() - t1})
     t_plan = time.perf_counter() - t1
-    result = env.execute(grasps, obs)
+    replan = (lambda wrist: list(policy.plan(policy_input(wrist, allow_mask)))) if env.cfg.replan_hz > 0 else None
+    result = env.execute(grasps, obs, replan=replan)
     result.timings = {"render": round(t_render, 5), "plan": round(t_plan, 5), **result.timings}
     return result
 

@@ -36,7 +36,7 @@ import numpy as np
 
 from bench.grasp import Grasp, WorldGrasp, WorldGraspConfig, as_rectangle, to_world
 from bench.objects.asset import SimObject
-from bench.observation import Observation, observe, place_object
+from bench.observation import Observation, observe, observe_from, place_object
 from bench.robot.base import Robot
 from bench.robot.floating import FloatingGripper
 from bench.robot.gripper import FingerDrive, GripperConfig, GripperHandles
@@ -97,6 +97,23 @@ class TrialConfig:
     # through free space, and/or stop after the lift (success = lifted and held).
     start_at_pregrasp: bool = False
     stop_after_lift: bool = False
+    # Closed loop (GG-CNN's setting): during the pre-grasp move and the approach the policy is
+    # asked again, every 1/replan_hz s of simulated time, from a wrist camera (the observation
+    # camera's intrinsics, `wrist_camera_offset` behind the fingertips, looking along the
+    # approach, with the robot not drawn), and the target follows its best reachable grasp.
+    # During the approach only a grasp within `replan_track` of the current one is taken
+    # (the same grasp, moved), and re-planning stops `replan_until` before the grasp pose.
+    # 0: open loop, the plan from the fixed camera is executed as it is.
+    replan_hz: float = 0.0
+    replan_until: float = 0.03  # m
+    replan_track: float = 0.03  # m
+    wrist_camera_offset: float = 0.25  # m
+    # A seeded disturbance after the first observation, so that an open-loop plan goes stale:
+    # "push" slides the object `nudge_push` m in a random horizontal direction, "turn" turns
+    # it about the vertical through its centre of mass by a random +-`nudge_turn_deg`.
+    nudge: str = "none"  # none | push | turn
+    nudge_push: float = 0.03
+    nudge_turn_deg: float = 30.0
     world: WorldGraspConfig = field(default_factory=WorldGraspConfig)
     gripper: GripperConfig = field(default_factory=GripperConfig)
 
@@ -114,9 +131,24 @@ class TrialResult:
     carry_m: float = 0.0  # horizontal distance from where the object lay to the drop point
     max_penetration_m: float = 0.0  # deepest contact seen during the trial
     lost_at: dict | None = None  # when and why holding stopped: {"phase", "t_s", "why"}
+    nudge: dict | None = None  # the disturbance applied after the observation
+    replans: int = 0  # closed loop: how many re-plans changed the target
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+NUDGES = ("none", "push", "turn")
+
+
+@dataclass
+class _Goal:
+    """The grasp being executed; the closed loop replaces it as the policy re-plans."""
+
+    wg: WorldGrasp
+    R: np.ndarray
+    pre: np.ndarray
+    q_pre: np.ndarray
 
 
 class _Failure(Exception):
@@ -313,29 +345,79 @@ class TrialEnv:
         return self._alone.xipos[self._alone_body].copy(), self._alone.qpos[adr + 3:adr + 7].copy()
 
     # --- the trial ---------------------------------------------------------------------
-    def execute(self, grasps: list[Grasp], obs: Observation,
-                on_phase: Callable[[str], None] | None = None) -> TrialResult:
-        """Run the first reachable grasp; `on_phase(name)` is called after each phase."""
+    def wrist_camera_pose(self) -> np.ndarray:
+        """World-from-camera (OpenCV axes) of the wrist camera: `wrist_camera_offset` behind
+        the fingertips along the approach, image x along the opening axis."""
+        p, R = self.tcp()
+        T = np.eye(4)
+        T[:3, :3] = R  # gripper frame: x opening axis, z approach (= camera forward)
+        T[:3, 3] = p - R[:, 2] * self.cfg.wrist_camera_offset
+        return T
+
+    def observe_wrist(self) -> Observation:
+        return observe_from(self.model, self.data, self.scene_cfg, self.wrist_camera_pose(), self.grip.robot_geoms,
+                            meta={"object_id": self.obj.spec.id, "camera": "wrist"})
+
+    def _apply_nudge(self) -> dict | None:
+        """The seeded push or turn of TrialConfig.nudge, applied to the scene and to its
+        robot-free copy alike (so a collision is still judged on what the robot did)."""
+        kind = self.cfg.nudge
+        if kind == "none":
+            return None
+        if kind not in NUDGES:
+            raise ValueError(f"unknown nudge {kind!r} ({', '.join(NUDGES)})")
+        rng = np.random.default_rng([self.scene.seed if self.scene else 0, 0x6E75])
+        shift, angle = np.zeros(3), 0.0
+        if kind == "push":
+            a = rng.uniform(0, 2 * np.pi)
+            shift[:2] = self.cfg.nudge_push * np.array([np.cos(a), np.sin(a)])
+        else:
+            angle = float(np.radians(rng.uniform(-self.cfg.nudge_turn_deg, self.cfg.nudge_turn_deg)))
+        qz = np.array([np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2)])
+        Rz = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
+        for model, data, body, adr in ((self.model, self.data, self.obj_body, self.obj_adr),
+                                       (self._alone_model, self._alone, self._alone_body, self._alone_adr)):
+            com = data.xipos[body].copy()
+            pos = data.qpos[adr:adr + 3].copy()
+            quat = np.zeros(4)
+            mujoco.mju_mulQuat(quat, qz, data.qpos[adr + 3:adr + 7].copy())
+            data.qpos[adr:adr + 3] = com + Rz @ (pos - com) + shift
+            data.qpos[adr + 3:adr + 7] = quat
+            data.qvel[:] = 0.0
+            mujoco.mj_forward(model, data)
+        return {"kind": kind, "shift_m": [round(float(v), 4) for v in shift[:2]],
+                "turn_deg": round(float(np.degrees(angle)), 2)}
+
+    def _reachable(self, grasps: list[Grasp], obs: Observation, start: np.ndarray) -> tuple[int, Grasp, _Goal] | None:
+        """The first grasp whose pre-grasp and grasp poses have IK solutions."""
+        cfg = self.cfg
+        jaw_px = cfg.gripper.jaw * obs.K[0, 0] / max(float(np.median(obs.depth)), 1e-3)
+        for index, grasp in enumerate(grasps):
+            wg = to_world(grasp, obs.depth, obs.K, obs.cam_pose, jaw_px=jaw_px, cfg=cfg.world)
+            R = wg.rotation()
+            pre = wg.position - wg.approach * cfg.pregrasp_distance
+            q_pre = self.robot.solve(self.model, pre, R, start)
+            q_grasp = self.robot.solve(self.model, wg.position, R, q_pre) if q_pre is not None else None
+            if q_grasp is not None:
+                return index, grasp, _Goal(wg, R, pre, q_pre)
+        return None
+
+    def execute(self, grasps: list[Grasp], obs: Observation, on_phase: Callable[[str], None] | None = None,
+                replan: Callable[[Observation], list[Grasp]] | None = None) -> TrialResult:
+        """Run the first reachable grasp; `on_phase(name)` is called after each phase;
+        `replan(wrist_observation)` is the policy, asked again when TrialConfig.replan_hz > 0."""
         timings: dict[str, float] = {}
         if not grasps:
             return TrialResult(False, "no_grasp", timings=timings)
         cfg = self.cfg
         jaw_px = cfg.gripper.jaw * obs.K[0, 0] / max(float(np.median(obs.depth)), 1e-3)
         t0 = time.perf_counter()
-        chosen = None
-        for index, grasp in enumerate(grasps):
-            wg = to_world(grasp, obs.depth, obs.K, obs.cam_pose, jaw_px=jaw_px, cfg=cfg.world)
-            R = wg.rotation()
-            pre = wg.position - wg.approach * cfg.pregrasp_distance
-            q_pre = self.robot.solve(self.model, pre, R, self.target)
-            q_grasp = self.robot.solve(self.model, wg.position, R, q_pre) if q_pre is not None else None
-            if q_grasp is not None:
-                chosen = (index, grasp, wg, R, pre, q_pre)
-                break
+        chosen = self._reachable(grasps, obs, self.target)
         timings["ik"] = round(time.perf_counter() - t0, 5)
         if chosen is None:
             return TrialResult(False, "unreachable", timings=timings, detail="no grasp had IK solutions")
-        index, grasp, wg, R, pre, q_pre = chosen
+        index, grasp, goal = chosen
+        wg = goal.wg
         rect = as_rectangle(grasp, jaw_px)
         result = TrialResult(False, None, executed_index=index, world_grasp=wg.to_dict(),
                              image_grasp={"x": rect.x, "y": rect.y, "theta_deg": rect.theta_deg,
@@ -344,16 +426,22 @@ class TrialEnv:
         self._rise = 0.0
         self._lost: dict | None = None
         self._on_phase = on_phase
+        self._replan = replan if cfg.replan_hz > 0 else None
+        self._replans = 0
+        result.nudge = self._apply_nudge()
         pos0 = self.object_pos()
         drop = choose_drop_point(pos0[:2], cfg.drop_points)
         result.carry_m = round(float(np.hypot(drop[0] - pos0[0], drop[1] - pos0[1])), 4)
+        self._goal = goal
         try:
-            self._execute(wg, R, pre, q_pre, drop)
+            self._execute(drop)
             result.success = True
         except _Failure as f:
             result.reason, result.detail = f.reason, f.detail
         finally:
             timings.update(self._timings)
+        result.world_grasp = self._goal.wg.to_dict()  # the closed loop may have moved it
+        result.replans = self._replans
         result.object_rise_m = round(self._rise, 4)
         result.max_penetration_m = round(self._max_pen, 5)
         result.lost_at = self._lost
@@ -395,22 +483,53 @@ class TrialEnv:
                 state["clear"] = True
         return watch
 
-    def _execute(self, wg: WorldGrasp, R: np.ndarray, pre: np.ndarray, q_pre: np.ndarray, drop: np.ndarray) -> None:
+    def _replan_step(self, tracking: bool) -> None:
+        """Closed loop: render the wrist camera, ask the policy, and take its first reachable
+        grasp as the new goal (while tracking, only one within replan_track of the current
+        goal). A policy that fails here leaves the goal as it was."""
+        wrist = self.observe_wrist()
+        try:
+            grasps = list(self._replan(wrist))
+        except Exception:  # a user's policy may raise anything; the last plan stands
+            return
+        if tracking:
+            jaw_px = self.cfg.gripper.jaw * wrist.K[0, 0] / max(float(np.median(wrist.depth)), 1e-3)
+            grasps = [gr for gr in grasps if np.linalg.norm(
+                to_world(gr, wrist.depth, wrist.K, wrist.cam_pose, jaw_px=jaw_px, cfg=self.cfg.world).position
+                - self._goal.wg.position) <= self.cfg.replan_track]
+        found = self._reachable(grasps, wrist, self.target)
+        if found is not None:
+            self._goal = found[2]
+            self._replans += 1
+            g = self.cfg.gripper
+            self.drive.lock(self.data, min(g.max_opening, self._goal.wg.opening + g.opening_margin) / 2)
+
+    def _execute(self, drop: np.ndarray) -> None:
         cfg, g = self.cfg, self.cfg.gripper
         self._timings: dict[str, float] = {}
         pos0, quat0 = self.object_pos(), self.object_quat()
-        open_to = min(g.max_opening, wg.opening + g.opening_margin) / 2
+        open_to = min(g.max_opening, self._goal.wg.opening + g.opening_margin) / 2
+        period = 1.0 / cfg.replan_hz if cfg.replan_hz > 0 else 0.0
 
         def pregrasp() -> None:
             self.drive.lock(self.data, open_to)
+            q_pre = self._goal.q_pre
             if cfg.start_at_pregrasp:
                 self.robot.teleport(self.data, q_pre)
                 self.target = q_pre.copy()
                 self.data.qpos[list(self.grip.finger_qpos)] = open_to
                 mujoco.mj_forward(self.model, self.data)
                 self._run([q_pre], 0.05)
-            else:
+            elif self._replan is None:
                 self._run([q_pre], cfg.t_pregrasp)
+            else:  # the same move in slices of one re-planning period, heading for the latest goal
+                left = cfg.t_pregrasp
+                while left > 1e-9:
+                    dt = min(period, left)
+                    self._run([self.target + (self._goal.q_pre - self.target) * (dt / left)], dt)
+                    left -= dt
+                    if left > 1e-9:
+                        self._replan_step(tracking=False)
 
         def guard(t: float) -> None:
             depth, geom = self.robot_object_depth()
@@ -423,7 +542,24 @@ class TrialEnv:
                                             f"{t:.2f} s into the approach")
 
         def approach() -> None:
-            self._run(self._plan_line(pre, wg.position, R), cfg.t_approach, watch=guard)
+            if self._replan is None:
+                self._run(self._plan_line(self._goal.pre, self._goal.wg.position, self._goal.R), cfg.t_approach,
+                          watch=guard)
+            else:  # slices at the open-loop speed, re-planning until replan_until short of the grasp
+                speed = cfg.pregrasp_distance / cfg.t_approach
+                while True:
+                    p = self.tcp()[0]
+                    gap = float(np.linalg.norm(self._goal.wg.position - p))
+                    if gap <= cfg.replan_until + 1e-6:
+                        break
+                    step = min(gap - cfg.replan_until, speed * period)
+                    end = p + (self._goal.wg.position - p) * (step / gap)
+                    self._run(self._plan_line(p, end, self._goal.R), step / speed, watch=guard)
+                    self._replan_step(tracking=True)
+                p = self.tcp()[0]
+                gap = float(np.linalg.norm(self._goal.wg.position - p))
+                self._run(self._plan_line(p, self._goal.wg.position, self._goal.R), max(gap / speed, 0.05), watch=guard)
+            wg = self._goal.wg
             alone_pos, alone_quat = self._alone_pose()
             shift = np.linalg.norm(self.object_pos() - alone_pos)
             turn = np.degrees(2 * np.arccos(min(1.0, abs(float(np.dot(self.object_quat(), alone_quat))))))
@@ -441,6 +577,7 @@ class TrialEnv:
                 raise _Failure("empty", f"opening {self.grip.opening(self.data) * 100:.1f} cm, contacts L={left} R={right}")
 
         def lift() -> None:
+            wg, R = self._goal.wg, self._goal.R
             top = wg.position + np.array([0, 0, cfg.lift_height])
             self._run(self._plan_line(wg.position, top, R), cfg.t_lift,
                       watch=self._holding_watch("slipped", allow_table_until_clear=True, z0=float(pos0[2])))
@@ -455,12 +592,13 @@ class TrialEnv:
             # pick-and-place puts the object at its place.
             offset = self.tcp()[0][:2] - self.object_pos()[:2]
             self._above_drop = np.array([drop[0] + offset[0], drop[1] + offset[1], self._lift_top[2]])
-            self._run(self._plan_line(self._lift_top, self._above_drop, R), cfg.t_move,
+            self._run(self._plan_line(self._lift_top, self._above_drop, self._goal.R), cfg.t_move,
                       watch=self._holding_watch("dropped", allow_table_until_clear=False))
 
         def release() -> None:
             lower = max(0.0, self.object_lowest_z() - cfg.release_clearance)
             low = self._above_drop - np.array([0, 0, lower])
+            R = self._goal.R
             if lower > 0.005:
                 self._run(self._plan_line(self._above_drop, low, R), cfg.t_lower)
             self.drive.release(self.data)

@@ -1,0 +1,38 @@
+"""Every registered policy plans on a tiny scene through the policy interface (dm_control's
+one-spec-test-per-registered-task pattern): the baselines, and the learned policies with
+their shipped weights."""
+
+from __future__ import annotations
+
+import pytest
+
+from bench.grasp import DoubleDot, Rectangle
+from bench.policy import POLICIES, load_policy
+from bench.runner import policy_input
+from bench.scene import SceneConfig, make_scene
+from bench.trial import TrialConfig, TrialEnv
+
+
+@pytest.fixture(scope="module")
+def observation(shapes):
+    obj = shapes["box_4x6x14"]
+    scene = make_scene(obj, 3, SceneConfig())
+    env = TrialEnv(obj, SceneConfig(), TrialConfig(robot="floating"))
+    env.reset(scene)
+    return env.observe()
+
+
+@pytest.mark.parametrize("name", sorted(POLICIES))
+def test_registered_policy_plans_valid_grasps(name: str, observation) -> None:
+    policy = load_policy(name)
+    if hasattr(policy, "reset"):
+        policy.reset(0)
+    grasps = policy.plan(policy_input(observation, allow_mask=True))
+    assert isinstance(grasps, list) and grasps, f"{name} planned nothing on a plain box"
+    h, w = observation.depth.shape
+    for g in grasps:
+        assert isinstance(g, (Rectangle, DoubleDot))
+        r = g if isinstance(g, Rectangle) else g.to_rectangle(jaw=10.0)
+        assert 0 <= r.x < w and 0 <= r.y < h and r.opening > 0
+    scores = [g.score for g in grasps]
+    assert scores == sorted(scores, reverse=True) or name in ("random", "centroid"), "not ranked best first"
