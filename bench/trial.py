@@ -20,6 +20,9 @@ Protocol (TrialConfig holds every number):
  8. Lower until the object's lowest point is `release_clearance` above the table, open,
     retreat 8 cm up; the object must lie on the table within `drop_radius` of the drop
     point: success, else `missed_drop`.
+Options: `nudge` pushes or turns the object (seeded) right after the observation, so that
+the plan is stale; `replan_hz` > 0 closes the loop: during steps 3 and 4 the policy is asked
+again from a wrist camera and the target follows its grasp (GG-CNN's setting).
 Any MuJoCo warning, non-finite state or a contact deeper than `max_penetration`: `sim_error`.
 A policy that raises: `policy_error`; one that returns nothing: `no_grasp`. Every result
 records when and why holding stopped (`lost_at`), the carry distance and the deepest contact.
