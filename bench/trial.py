@@ -110,7 +110,7 @@ class TrialConfig:
     replan_hz: float = 0.0
     replan_until: float = 0.03  # m
     replan_track: float = 0.03  # m
-    wrist_camera_offset: float = 0.25  # m
+    wrist_camera_offset: float = 0.40  # m: far enough that the view's scale stays near the fixed camera's
     # A seeded disturbance after the first observation, so that an open-loop plan goes stale:
     # "push" slides the object `nudge_push` m in a random horizontal direction, "turn" turns
     # it about the vertical through its centre of mass by a random +-`nudge_turn_deg`.

@@ -34,7 +34,8 @@ def transform_rect(r: Rectangle, M: np.ndarray) -> Rectangle:
 class RectMapTask:
     model: RectNetConfig = field(default_factory=RectNetConfig)
     decode: RectDecodeConfig = field(default_factory=RectDecodeConfig)
-    augment: AugmentConfig = field(default_factory=AugmentConfig)
+    # Zoom up to 1.3x either way: the closed loop's wrist camera sees objects up to ~1.5x larger.
+    augment: AugmentConfig = field(default_factory=lambda: AugmentConfig(scale=0.3))
     loss_kind: str = "mse"  # mse (GG-CNN) | smooth_l1 (GR-ConvNet)
     name: str = "ggcnn"
 
