@@ -59,9 +59,12 @@ ddnet-results: setup
 	for p in ddnet centroid random; do \
 	  $(BIN)/bench run --policy $$p --objects random --split $(DATA):test --robot ur5 --poses 2 --out $(B)/$${p}_random-test_ur5 || exit 1; \
 	  $(BIN)/bench eval-rect --policy $$p --data $(DATA) --split test --out $(B)/rect_$${p}_random-test || exit 1; done
+	$(BIN)/python -m bench.plan_latency --policy ddnet --observations 200 --threads 2 --out $(B)
+	$(BIN)/python -m bench.plan_latency --policy centroid --observations 200 --threads 2 --out $(B)
 	$(BIN)/bench compare $(B)/ddnet_ycb_ur5 $(B)/centroid_ycb_ur5
 	$(BIN)/bench compare $(B)/ddnet_ycb_floating $(B)/centroid_ycb_floating
 	$(BIN)/bench compare $(B)/ddnet_random-test_ur5 $(B)/centroid_random-test_ur5
+	$(BIN)/python -m bench.tables
 
 # Friction x solver sensitivity of centroid and random (12 UR5 runs of 78 YCB objects x 2 poses, ~12 min).
 sensitivity: setup

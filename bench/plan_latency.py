@@ -3,7 +3,7 @@
 Renders N observations (YCB objects in seeded poses, as `bench run` makes them), then times
 `policy.plan(obs)` on each after a few warm-up calls, with torch and OpenCV limited to
 `--threads` CPU threads. Reports the median, the 90th percentile and, for policies that
-record them (`last_timing`), the network and grouping parts. Writes results/perf/plan_<policy>.json.
+record them (`last_timing`), the network and grouping parts. Writes OUT/plan_<policy>.json.
 """
 
 from __future__ import annotations
@@ -81,9 +81,10 @@ def main() -> None:
     parser.add_argument("--observations", type=int, default=200)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--objects", default="ycb")
+    parser.add_argument("--out", default="results/perf", help="folder for plan_<policy>.json")
     args = parser.parse_args()
     result = measure(args.policy, parse_policy_options(args.policy_opt), args.observations, args.threads, args.objects)
-    out = Path("results/perf")
+    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / f"plan_{args.policy.replace(':', '_')}.json").write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))

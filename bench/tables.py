@@ -1,0 +1,87 @@
+"""The README's comparison table, written from the committed runs (nobody types it):
+`python -m bench.tables [--root results/baselines]`.
+
+Reads, per policy P, the run folders `P_ycb_ur5`, `P_ycb_floating`, `P_random-test_ur5`,
+the rectangle-metric folder `rect_P_random-test` and the latency file `plan_P.json`, all
+under ROOT (`make ddnet-results` makes them), and pairs every policy with the centroid
+baseline on the same scenes (`bench compare`'s exact McNemar test). A missing file is a "-".
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from bench.compare import compare_runs
+from bench.errors import BenchError
+from bench.stats import wilson_interval
+
+POLICIES = ("ddnet", "ddnet-no-orientation", "ddnet-no-centre", "ddnet-no-matching", "grconvnet", "ggcnn",
+            "centroid", "random")
+
+
+def _summary(folder: Path) -> dict | None:
+    path = folder / "summary.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _rate(s: dict | None) -> str:
+    if s is None:
+        return "-"
+    lo, hi = wilson_interval(s["successes"], s["trials"])
+    return f"{s['successes']}/{s['trials']} = {100 * s['success_rate']:.1f}% ({100 * lo:.1f}-{100 * hi:.1f})"
+
+
+def _p(root: Path, a: str, b: str, run: str) -> str:
+    try:
+        r = compare_runs(root / f"{a}_{run}", root / f"{b}_{run}", allow_partial=True)
+    except BenchError:
+        return "-"
+    t = r["table"]
+    return f"{r['p_value']:.2g} ({t['a_only']}:{t['b_only']})"
+
+
+def comparison_table(root: Path) -> str:
+    rows = ["| policy | YCB, UR5 | YCB, floating | test-split objects, UR5 | rectangle metric, test split "
+            "| planning ms (median, 2 threads) | p vs centroid, YCB UR5 (A-only:B-only) |",
+            "|---|---|---|---|---|---|---|"]
+    for p in POLICIES:
+        runs = [_summary(root / f"{p}_{r}") for r in ("ycb_ur5", "ycb_floating", "random-test_ur5")]
+        rect = _summary(root / f"rect_{p}_random-test")
+        if all(s is None for s in runs) and rect is None:
+            continue
+        plan_path = root / f"plan_{p}.json"
+        plan = f"{json.loads(plan_path.read_text())['median_ms']:.1f}" if plan_path.is_file() else "-"
+        p_value = "-" if p == "centroid" else _p(root, p, "centroid", "ycb_ur5")
+        rows.append(f"| `{p}` | {' | '.join(_rate(s) for s in runs)} | {_rate(rect)} | {plan} | {p_value} |")
+    return "\n".join(rows) + "\n"
+
+
+# The DD-Net paper's grouping ablation (Table: SGT on Jacquard), for the side-by-side table.
+ABLATION = (("ddnet-no-matching", False, False, 52.5), ("ddnet-no-orientation", False, True, 55.1),
+            ("ddnet-no-centre", True, False, 85.6), ("ddnet", True, True, 89.4))
+
+
+def ablation_table(root: Path) -> str:
+    rows = ["| orientation matching | centre matching | policy | here: YCB, UR5 | paper: SGT on Jacquard | "
+            "p vs `ddnet` (A-only:B-only) |", "|---|---|---|---|---|---|"]
+    for name, orient, centre, paper in ABLATION:
+        s = _summary(root / f"{name}_ycb_ur5")
+        p_value = "-" if name == "ddnet" else _p(root, name, "ddnet", "ycb_ur5")
+        rows.append(f"| {'yes' if orient else 'no'} | {'yes' if centre else 'no'} | `{name}` | {_rate(s)} | "
+                    f"{paper:.1f}% | {p_value} |")
+    return "\n".join(rows) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--root", default="results/baselines")
+    args = parser.parse_args()
+    root = Path(args.root)
+    print(comparison_table(root))
+    print(ablation_table(root), end="")
+
+
+if __name__ == "__main__":
+    main()
