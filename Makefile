@@ -12,7 +12,7 @@ OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 DATA ?= data/random400
 EPOCHS ?= 40
 
-.PHONY: setup test test-slow bench assets perf perf-plan perf-dataset sensitivity data train ddnet-results clean
+.PHONY: setup test test-slow bench assets perf perf-plan perf-dataset sensitivity data train ddnet-results rect-results clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -64,6 +64,24 @@ ddnet-results: setup
 	$(BIN)/bench compare $(B)/ddnet_ycb_ur5 $(B)/centroid_ycb_ur5
 	$(BIN)/bench compare $(B)/ddnet_ycb_floating $(B)/centroid_ycb_floating
 	$(BIN)/bench compare $(B)/ddnet_random-test_ur5 $(B)/centroid_random-test_ur5
+	$(BIN)/python -m bench.tables
+
+# The rectangle baselines' README figures: as ddnet-results, then GG-CNN open vs closed loop
+# (10 Hz from the wrist camera), with and without a 3 cm push, paired on the same scenes.
+rect-results: setup
+	for p in grconvnet ggcnn; do \
+	  $(BIN)/bench run --policy $$p --objects ycb --robot ur5 --poses 5 --out $(B)/$${p}_ycb_ur5 || exit 1; \
+	  $(BIN)/bench run --policy $$p --objects ycb --robot floating --poses 5 --out $(B)/$${p}_ycb_floating || exit 1; \
+	  $(BIN)/bench run --policy $$p --objects random --split $(DATA):test --robot ur5 --poses 2 --out $(B)/$${p}_random-test_ur5 || exit 1; \
+	  $(BIN)/bench eval-rect --policy $$p --data $(DATA) --split test --out $(B)/rect_$${p}_random-test || exit 1; \
+	  $(BIN)/python -m bench.plan_latency --policy $$p --observations 200 --threads 2 --out $(B) || exit 1; done
+	for n in none push; do for hz in 0 10; do \
+	  $(BIN)/bench run --policy ggcnn --objects ycb --robot floating --poses 2 --nudge $$n --replan-hz $$hz \
+	    --out $(B)/ggcnn-loop_$${n}_$${hz}hz || exit 1; done; done
+	$(BIN)/bench compare $(B)/ggcnn-loop_none_10hz $(B)/ggcnn-loop_none_0hz
+	$(BIN)/bench compare $(B)/ggcnn-loop_push_10hz $(B)/ggcnn-loop_push_0hz
+	$(BIN)/bench compare $(B)/ddnet_ycb_ur5 $(B)/grconvnet_ycb_ur5
+	$(BIN)/bench compare $(B)/grconvnet_ycb_ur5 $(B)/ggcnn_ycb_ur5
 	$(BIN)/python -m bench.tables
 
 # Friction x solver sensitivity of centroid and random (12 UR5 runs of 78 YCB objects x 2 poses, ~12 min).

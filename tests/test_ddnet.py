@@ -186,3 +186,23 @@ def test_weights_round_trip_bit_for_bit(tmp_path: Path) -> None:
     load_state(tmp_path / "w", other)
     for (k, a), (_, b) in zip(model.state_dict().items(), other.state_dict().items()):
         assert torch.equal(a, b), k
+
+
+def test_bench_train_command_trains_resumes_and_exports(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    data = make_box_dataset(tmp_path / "data")
+    base = [sys.executable, "-m", "bench", "train", "ddnet", "--data", str(data), "--out", str(tmp_path / "run"),
+            "--batch-size", "2", "--threads", "1", "--model-opt", "input_size=64", "--model-opt", "channels=16",
+            "--model-opt", "depth=2"]
+    first = subprocess.run(base + ["--epochs", "1"], capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    again = subprocess.run(base + ["--epochs", "2"], capture_output=True, text=True)
+    assert again.returncode != 0 and "--resume" in again.stderr
+    resumed = subprocess.run(base + ["--epochs", "2", "--resume"], capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    record = json.loads((tmp_path / "run" / "weights" / "training.json").read_text())
+    assert record["epochs"] == 2 and [h["epoch"] for h in record["history"]] == [1, 2]
+    bad = subprocess.run(base[:-6] + ["--model-opt", "backbone=vgg", "--epochs", "1"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "backbone" in bad.stderr and "Traceback" not in bad.stderr
