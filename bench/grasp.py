@@ -149,10 +149,9 @@ def _segment_pixels(p1: np.ndarray, p2: np.ndarray, shape: tuple[int, int]) -> t
     return xs, ys
 
 
-def to_world(grasp: Grasp, depth: np.ndarray, K: np.ndarray, cam_pose: np.ndarray,
-             jaw_px: float = 10.0, cfg: WorldGraspConfig | None = None) -> WorldGrasp:
+def grasp_depths(rect: Rectangle, depth: np.ndarray, cfg: WorldGraspConfig | None = None) -> tuple[float, float]:
+    """(fingertip depth, support depth) of a grasp by WorldGraspConfig's rule, camera z in metres."""
     cfg = cfg or WorldGraspConfig()
-    rect = as_rectangle(grasp, jaw_px)
     h, w = depth.shape
     dd = rect.to_double_dot()
     p1, p2 = np.asarray(dd.p1), np.asarray(dd.p2)
@@ -163,7 +162,14 @@ def to_world(grasp: Grasp, depth: np.ndarray, K: np.ndarray, cam_pose: np.ndarra
     y0, y1 = int(max(0, min(p1[1], p2[1]) - m)), int(min(h, max(p1[1], p2[1]) + m + 1))
     window = depth[y0:y1, x0:x1] if x1 > x0 and y1 > y0 else depth[ys, xs]
     support = float(np.max(window))
-    tip_depth = min(top + cfg.depth_below_top, support - cfg.support_clearance)
+    return min(top + cfg.depth_below_top, support - cfg.support_clearance), support
+
+
+def to_world(grasp: Grasp, depth: np.ndarray, K: np.ndarray, cam_pose: np.ndarray,
+             jaw_px: float = 10.0, cfg: WorldGraspConfig | None = None) -> WorldGrasp:
+    cfg = cfg or WorldGraspConfig()
+    rect = as_rectangle(grasp, jaw_px)
+    tip_depth, _ = grasp_depths(rect, depth, cfg)
     position = pixel_to_world(rect.x, rect.y, tip_depth, K, cam_pose)
     R = cam_pose[:3, :3]
     axis = R @ np.array([rect.axis[0], rect.axis[1], 0.0])

@@ -51,6 +51,7 @@ TRAINERS: dict[str, str] = {
     "ddnet": "policies.ddnet.train:make_task",
     "ggcnn": "policies.rectangle.train:make_ggcnn_task",
     "grconvnet": "policies.rectangle.train:make_grconvnet_task",
+    "dexnet": "policies.dexnet.train:make_task",
 }
 
 

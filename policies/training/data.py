@@ -4,7 +4,7 @@ read through bench.datasets, and the object-wise split of its splits.json."""
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +13,7 @@ from tqdm import tqdm
 from bench.dataset.splits import make_splits
 from bench.datasets.jacquard import iter_jacquard
 from bench.errors import BenchError
+from bench.grasp import Rectangle
 
 
 @dataclass
@@ -24,6 +25,33 @@ class TrainingImage:
     tips: np.ndarray  # (G, 2, 2) fingertip pairs, source pixels
     jaws: np.ndarray  # (G,) jaw sizes, source pixels
     rects: list  # the ground-truth Rectangles (for the rectangle metric in validation)
+    # Labelled candidates of `bench dataset` (<image>_candidates.jsonl), positives and
+    # negatives: (Rectangle, success). Empty for data sets without them (real Jacquard).
+    candidates: list = field(default_factory=list)
+
+
+# Failures that say nothing about the grasp: the simulation or the policy broke, not the grasp.
+UNLABELLED_REASONS = ("sim_error", "policy_error")
+
+
+def read_candidates(path: Path) -> list[tuple[Rectangle, bool]]:
+    """The labelled candidates of one image; sim_error and policy_error outcomes are left out."""
+    if not path.is_file():
+        return []
+    out = []
+    for lineno, line in enumerate(path.read_text().splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+            rect = Rectangle.parse(row["grasp"])
+            ok = bool(row["success"])
+        except (json.JSONDecodeError, KeyError, ValueError):
+            raise BenchError(f"{path}:{lineno}: not a candidate line (grasp, success)") from None
+        if not ok and row.get("reason") in UNLABELLED_REASONS:
+            continue
+        out.append((rect, ok))
+    return out
 
 
 def read_splits(data: Path, seed: int = 0) -> dict:
@@ -54,7 +82,8 @@ def load_images(data: Path, split: str, splits: dict, split_kind: str = "object_
             continue
         tips = np.array([[d.p1, d.p2] for d in (r.to_double_dot() for r in s.grasps)], np.float32).reshape(-1, 2, 2)
         jaws = np.array([r.jaw for r in s.grasps], np.float32)
-        images.append(TrainingImage(key, s.object_id, s.rgb, s.depth, tips, jaws, list(s.grasps)))
+        candidates = read_candidates(data / s.object_id / f"{s.image_id}_candidates.jsonl")
+        images.append(TrainingImage(key, s.object_id, s.rgb, s.depth, tips, jaws, list(s.grasps), candidates))
     if not images:
         raise BenchError(f"{data}: the '{split}' split has no images")
     return images

@@ -139,7 +139,12 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
         for step in range(steps_per_epoch):
             chosen = [train_set[i] for i in order[step * cfg.batch_size:(step + 1) * cfg.batch_size]]
             x, targets = task.batch(chosen, rng)
-            loss, _ = task.loss(model(x.to(device)), _to(targets, device))
+            if not len(x):  # e.g. images without labelled candidates
+                bar.update(1)
+                continue
+            targets = _to(targets, device)
+            pred = task.forward(model, x.to(device), targets) if hasattr(task, "forward") else model(x.to(device))
+            loss, _ = task.loss(pred, targets)
             opt.zero_grad()
             loss.backward()
             opt.step()
