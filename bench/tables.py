@@ -18,7 +18,7 @@ from bench.errors import BenchError
 from bench.stats import wilson_interval
 
 POLICIES = ("ddnet", "ddnet-no-orientation", "ddnet-no-centre", "ddnet-no-matching", "grconvnet", "ggcnn",
-            "centroid", "random")
+            "dexnet", "dexnet-analytic", "centroid", "random")
 
 
 def _summary(folder: Path) -> dict | None:
@@ -44,8 +44,8 @@ def _p(root: Path, a: str, b: str, run: str) -> str:
 
 def comparison_table(root: Path) -> str:
     rows = ["| policy | YCB, UR5 | YCB, floating | test-split objects, UR5 | rectangle metric, test split "
-            "| planning ms (median, 2 threads) | p vs centroid, YCB UR5 (A-only:B-only) |",
-            "|---|---|---|---|---|---|---|"]
+            "| planning ms (median, 2 threads) | p vs centroid, YCB UR5 (A-only:B-only) | p vs ddnet, YCB UR5 |",
+            "|---|---|---|---|---|---|---|---|"]
     for p in POLICIES:
         runs = [_summary(root / f"{p}_{r}") for r in ("ycb_ur5", "ycb_floating", "random-test_ur5")]
         rect = _summary(root / f"rect_{p}_random-test")
@@ -54,7 +54,8 @@ def comparison_table(root: Path) -> str:
         plan_path = root / f"plan_{p}.json"
         plan = f"{json.loads(plan_path.read_text())['median_ms']:.1f}" if plan_path.is_file() else "-"
         p_value = "-" if p == "centroid" else _p(root, p, "centroid", "ycb_ur5")
-        rows.append(f"| `{p}` | {' | '.join(_rate(s) for s in runs)} | {_rate(rect)} | {plan} | {p_value} |")
+        p_ddnet = "-" if p == "ddnet" else _p(root, p, "ddnet", "ycb_ur5")
+        rows.append(f"| `{p}` | {' | '.join(_rate(s) for s in runs)} | {_rate(rect)} | {plan} | {p_value} | {p_ddnet} |")
     return "\n".join(rows) + "\n"
 
 
