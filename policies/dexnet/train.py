@@ -88,3 +88,37 @@ def make_task(options: dict[str, str]) -> DexNetTask:
     if unknown:
         raise ValueError(f"unknown model option {', '.join(unknown)} (known: {', '.join(fields)})")
     return DexNetTask(model=GQConfig(**{k: int(v) for k, v in options.items()}))
+
+
+def split_auc(weights: str, data: str, split: str = "test") -> dict:
+    """ROC AUC of a trained scorer on one split's labelled candidates:
+    `python -m policies.dexnet.train WEIGHTS DATA [--split test]`."""
+    from pathlib import Path
+
+    from policies.training.data import load_images, read_splits
+    from policies.training.weights import load_state, read_config
+
+    folder = Path(weights)
+    task = DexNetTask(model=GQConfig(**read_config(folder)["model"]))
+    model = task.build_model()
+    load_state(folder, model)
+    model.eval()
+    images = load_images(Path(data), split, read_splits(Path(data)), show_progress=False)
+    with torch.no_grad():
+        figures = task.validate(model, images, torch.device("cpu"))
+    n = sum(len(im.candidates) for im in images)
+    positives = sum(ok for im in images for _, ok in im.candidates)
+    return {"split": split, "images": len(images), "candidates": n, "positives": positives,
+            "auc": round(figures["val_auc"], 4), "bce": round(figures["val_loss"], 4)}
+
+
+if __name__ == "__main__":
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(description="ROC AUC of a Dex-Net scorer on a data set's split")
+    parser.add_argument("weights")
+    parser.add_argument("data")
+    parser.add_argument("--split", default="test")
+    a = parser.parse_args()
+    print(json.dumps(split_auc(a.weights, a.data, a.split), indent=1))
