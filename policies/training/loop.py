@@ -85,6 +85,15 @@ def dataset_record(data: Path) -> dict:
             "config": c}
 
 
+# Settings that choose how a run executes or how long, not what an epoch computes: a run may
+# be resumed on another machine or device, with other threads, and extended or cut short.
+_EXECUTION = ("epochs", "threads", "device")
+
+
+def _what_counts(identity: dict) -> dict:
+    return {**identity, "train": {k: v for k, v in identity.get("train", {}).items() if k not in _EXECUTION}}
+
+
 def _atomic_save(obj: Any, path: Path) -> None:
     tmp = path.with_suffix(".tmp")
     torch.save(obj, tmp)
@@ -98,10 +107,7 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
     Returns the training record (also written as weights/training.json)."""
     data, out = Path(data), Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    # --epochs is the target, not part of what an epoch depends on: a run can be extended,
-    # or cut short by resuming it with a smaller --epochs (it then exports what it has).
-    identity = {"task": task.name, "task_config": task.config(),
-                "train": {k: v for k, v in asdict(cfg).items() if k != "epochs"}, "data": str(data)}
+    identity = {"task": task.name, "task_config": task.config(), "train": asdict(cfg), "data": str(data)}
     identity = json.loads(json.dumps(identity))
     ckpt_path = out / CHECKPOINT
     if ckpt_path.is_file() and not resume:
@@ -122,7 +128,7 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
     state = {"epoch": 0, "history": [], "best": None, "best_state": None, "wall_s": 0.0, "git_commit": git_commit()}
     if resume and ckpt_path.is_file():
         ck = torch.load(ckpt_path, map_location=device, weights_only=False)
-        if ck["identity"] != identity:
+        if _what_counts(ck["identity"]) != _what_counts(identity):
             raise BenchError(f"{ckpt_path}: was made with another config; use a new --out")
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
