@@ -151,10 +151,11 @@ def _train(args: argparse.Namespace) -> int:
     from policies.training.loop import TrainConfig, train
 
     cfg = TrainConfig(epochs=args.epochs, seed=args.seed, device=args.device, threads=args.threads,
-                      batch_size=args.batch_size)
+                      batch_size=args.batch_size, export=args.export)
     out = Path(args.out or f"results/train/{args.policy}")
     record = train(task, Path(args.data), out, cfg, resume=args.resume)
-    print(json.dumps({k: record[k] for k in ("epochs", "best_epoch", "best_validation", "wall_time_s")}, indent=1))
+    print(json.dumps({k: record[k] for k in ("epochs", "exported_epoch", "final_validation", "best_validation",
+                                             "wall_time_s")}, indent=1))
     if args.install:
         from bench.policy import resolve_policy
 
@@ -305,6 +306,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model-opt", action="append", default=[], metavar="KEY=VALUE",
                    help="model option (repeatable): backbone=hourglass|resnet, input_mode=rgd|rgbd|depth, "
                         "input_size, channels, depth")
+    p.add_argument("--export", default="final", choices=["final", "best"],
+                   help="export the final epoch's weights (default) or the best-validated epoch's")
     p.add_argument("--install", action="store_true",
                    help="copy the weights into policies/POLICY/weights/ (what the package ships)")
     p = sub.add_parser("compare", help=COMMANDS["compare"][1])

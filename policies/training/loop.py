@@ -6,7 +6,7 @@ object-wise split from splits.json, Adam, a progress bar (loss, validation figur
 checkpoint after every epoch (written atomically, so a killed process loses at most the
 epoch in progress) and `resume`. Epoch e shuffles and augments with the generator
 (seed, e), so a resumed run follows the same sequence as an uninterrupted one.
-The exported weights are those of the epoch with the best validation score.
+The exported weights are the final epoch's (TrainConfig.export; or the best-validated epoch's).
 """
 
 from __future__ import annotations
@@ -43,6 +43,10 @@ class TrainConfig:
     threads: int = 0  # torch CPU threads; 0: every core
     max_val_images: int = 0  # 0: the whole validation split
     split_kind: str = "object_wise"
+    # Which weights are exported: the final epoch's (default), or the epoch with the best
+    # validation score. A validation split of a few dozen images gives a noisy score, and
+    # the best of 80 noisy scores is often an early, undertrained epoch.
+    export: str = "final"  # final | best
 
 
 class TrainTask(Protocol):
@@ -87,7 +91,7 @@ def dataset_record(data: Path) -> dict:
 
 # Settings that choose how a run executes or how long, not what an epoch computes: a run may
 # be resumed on another machine or device, with other threads, and extended or cut short.
-_EXECUTION = ("epochs", "threads", "device")
+_EXECUTION = ("epochs", "threads", "device", "export")
 
 
 def _what_counts(identity: dict) -> dict:
@@ -177,14 +181,19 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
     bar.close()
     if state["best_state"] is None:
         raise BenchError(f"{out}: no epoch finished, nothing to export")
+    if cfg.export not in ("final", "best"):
+        raise BenchError(f"export must be final or best, not {cfg.export!r}")
     export = task.build_model()
-    export.load_state_dict(state["best_state"])
+    export.load_state_dict(state["best_state"] if cfg.export == "best" else
+                           {k: v.cpu() for k, v in model.state_dict().items()})
+    exported_epoch = state["best"]["epoch"] if cfg.export == "best" else state["epoch"]
     record = {"policy": task.name, "dataset": dataset_record(data),
               "split": {"kind": cfg.split_kind, "seed": splits.get("seed"), "train_images": len(train_set),
                         "val_images": len(val_set),
                         "train_objects": len({i.object_id for i in train_set}),
                         "val_objects": len({i.object_id for i in val_set})},
               "train": {**asdict(cfg), "epochs": state["epoch"]}, "epochs": state["epoch"], "best_epoch": state["best"]["epoch"],
+              "exported_epoch": exported_epoch,
               "final_validation": state["history"][-1], "best_validation": state["best"],
               "history": state["history"], "wall_time_s": round(state["wall_s"], 1),
               "device": str(device), "threads": torch.get_num_threads(),
