@@ -37,6 +37,21 @@ class SamplerConfig:
     max_tries_factor: int = 20
 
 
+def height_gradients(depth: np.ndarray, sigma: float = 1.0, downsample: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x and y gradients and their magnitude of the height above the table (the image's 95th
+    percentile depth), in metres per pixel of the (down-sampled) image: smoothed (Gaussian,
+    `sigma` px), down-sampled by `downsample`, then Sobel / 8. The gradient points uphill,
+    into an object, so an edge's outward normal is its negative. Shared by this sampler and
+    the Dex-Net policy's (policies/dexnet/sampler.py)."""
+    table = float(np.percentile(depth, 95))
+    height = cv2.GaussianBlur(np.clip(table - depth, 0, None).astype(np.float32), (0, 0), sigma)
+    if downsample > 1:
+        height = np.ascontiguousarray(height[::downsample, ::downsample])
+    gx = cv2.Sobel(height, cv2.CV_32F, 1, 0, ksize=3) / 8.0
+    gy = cv2.Sobel(height, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+    return gx, gy, np.hypot(gx, gy)
+
+
 def _px(metres: float, K: np.ndarray, depth: float) -> float:
     return metres * K[0, 0] / depth
 
@@ -44,11 +59,7 @@ def _px(metres: float, K: np.ndarray, depth: float) -> float:
 def sample_candidates(depth: np.ndarray, mask: np.ndarray, K: np.ndarray, rng: np.random.Generator,
                       cfg: SamplerConfig | None = None) -> list[Rectangle]:
     cfg = cfg or SamplerConfig()
-    table = float(np.percentile(depth, 95))
-    height = cv2.GaussianBlur(np.clip(table - depth, 0, None).astype(np.float32), (0, 0), 1.0)
-    gx = cv2.Sobel(height, cv2.CV_32F, 1, 0, ksize=3) / 8.0
-    gy = cv2.Sobel(height, cv2.CV_32F, 0, 1, ksize=3) / 8.0
-    mag = np.hypot(gx, gy)
+    gx, gy, mag = height_gradients(depth, sigma=1.0)
     near = cv2.dilate(mask.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
     edges = (mag > cfg.edge_gradient) & near
     ey, ex = np.nonzero(edges)

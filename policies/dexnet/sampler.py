@@ -3,8 +3,9 @@
 As GQ-CNN's sampler finds grasps (Mahler et al. 2017; the gqcnn replication config):
 1. the depth image is smoothed (Gaussian, sigma 1 px) and down-sampled 2x;
 2. edge pixels are where the depth gradient exceeds 0.0025 m per (down-sampled) pixel, near
-   the object; their outward surface normals are the gradient directions (depth grows from
-   the object to the table);
+   the object; their outward surface normals point downhill. The gradients are the labelling
+   sampler's (bench.dataset.sampler.height_gradients: height above the table, Sobel), one
+   code for both;
 3. pairs of edge pixels whose connecting line lies inside the friction cone (mu 0.8) of both
    normals, pointing into the object at both ends, and whose width fits the gripper, are
    antipodal grasps; at most `max_candidates`, at least `border_px` from the image border
@@ -20,6 +21,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
+from bench.dataset.sampler import height_gradients
 
 
 @dataclass(frozen=True)
@@ -58,14 +61,6 @@ class Candidates:
         return (t + 90.0) % 180.0 - 90.0
 
 
-def depth_gradients(depth: np.ndarray, sigma: float, downsample: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Smoothed, down-sampled depth and its x and y gradients (m per down-sampled pixel)."""
-    smooth = cv2.GaussianBlur(depth.astype(np.float32), (0, 0), sigma) if sigma > 0 else depth.astype(np.float32)
-    small = smooth[::downsample, ::downsample]
-    gy, gx = np.gradient(small)
-    return small, gx, gy
-
-
 def surface_depth(depth: np.ndarray, p1: np.ndarray, p2: np.ndarray, samples: int = 16) -> np.ndarray:
     """The nearest surface (smallest depth) on each segment p1-p2, vectorised over pairs."""
     t = np.linspace(0, 1, samples)
@@ -81,8 +76,7 @@ def sample_antipodal(depth: np.ndarray, mask: np.ndarray | None, K: np.ndarray, 
     cfg = cfg or AntipodalConfig()
     n = cfg.max_candidates if n is None else n
     ds = cfg.downsample
-    small, gx, gy = depth_gradients(depth, cfg.sigma, ds)
-    mag = np.hypot(gx, gy)
+    gx, gy, mag = height_gradients(depth, cfg.sigma, ds)  # the dataset sampler's, down-sampled
     edges = mag > cfg.edge_gradient
     if mask is not None:
         near = cv2.dilate(mask.astype(np.uint8), np.ones((5, 5), np.uint8))[::ds, ::ds] > 0
@@ -95,7 +89,7 @@ def sample_antipodal(depth: np.ndarray, mask: np.ndarray | None, K: np.ndarray, 
         keep = rng.choice(len(xs), cfg.max_edge_points, replace=False)
         ys, xs = ys[keep], xs[keep]
     pts = np.stack([xs, ys], 1).astype(np.float64)
-    normals = np.stack([gx[ys, xs], gy[ys, xs]], 1) / mag[ys, xs][:, None]  # outward
+    normals = -np.stack([gx[ys, xs], gy[ys, xs]], 1) / mag[ys, xs][:, None]  # outward: downhill
     i, j = np.triu_indices(len(pts), k=1)
     v = pts[j] - pts[i]
     dist = np.linalg.norm(v, axis=1)

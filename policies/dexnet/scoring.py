@@ -14,19 +14,20 @@ import numpy as np
 import torch
 
 from bench.grasp import Rectangle
-from policies.dexnet.sampler import AntipodalConfig, depth_gradients
+from bench.dataset.sampler import height_gradients
+from policies.dexnet.sampler import AntipodalConfig
 
 
 def analytic_scores(depth: np.ndarray, mask: np.ndarray, p1: np.ndarray, p2: np.ndarray,
                     cfg: AntipodalConfig, centroid_scale_px: float = 60.0) -> np.ndarray:
-    small, gx, gy = depth_gradients(depth, cfg.sigma, cfg.downsample)
+    gx, gy, _ = height_gradients(depth, cfg.sigma, cfg.downsample)
     ds = cfg.downsample
-    h, w = small.shape
+    h, w = gx.shape
 
     def normal_at(p: np.ndarray) -> np.ndarray:
         x = np.clip(np.round(p[:, 0] / ds).astype(int), 0, w - 1)
         y = np.clip(np.round(p[:, 1] / ds).astype(int), 0, h - 1)
-        g = np.stack([gx[y, x], gy[y, x]], 1)
+        g = -np.stack([gx[y, x], gy[y, x]], 1)  # outward: downhill
         mag = np.linalg.norm(g, axis=1, keepdims=True)
         return np.where(mag > cfg.edge_gradient, g / np.maximum(mag, 1e-12), 0.0)
 
