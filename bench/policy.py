@@ -43,6 +43,7 @@ POLICIES: dict[str, str | tuple[str, dict[str, str]]] = {
     "ddnet-no-orientation": ("policies.ddnet:DDNet", {"orientation_matching": "false"}),
     "ddnet-no-centre": ("policies.ddnet:DDNet", {"centre_matching": "false"}),
     "ddnet-no-matching": ("policies.ddnet:DDNet", {"orientation_matching": "false", "centre_matching": "false"}),
+    "ggcnn": "policies.rectangle.policy:GGCNN",
     "dexnet": "policies.dexnet:DexNet",
     "dexnet-analytic": ("policies.dexnet:DexNet", {"scorer": "analytic"}),
 }
