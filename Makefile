@@ -12,7 +12,7 @@ OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 DATA ?= data/random400
 EPOCHS ?= 40
 
-.PHONY: setup test test-slow bench assets perf perf-plan perf-dataset sensitivity data train ddnet-results rect-results clean
+.PHONY: setup test test-slow bench assets perf perf-plan perf-dataset sensitivity data train ddnet-results dexnet-results rect-results clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -64,6 +64,17 @@ ddnet-results: setup
 	$(BIN)/bench compare $(B)/ddnet_ycb_ur5 $(B)/centroid_ycb_ur5
 	$(BIN)/bench compare $(B)/ddnet_ycb_floating $(B)/centroid_ycb_floating
 	$(BIN)/bench compare $(B)/ddnet_random-test_ur5 $(B)/centroid_random-test_ur5
+	$(BIN)/python -m bench.tables
+
+# The Dex-Net-like policy's README figures (learned and analytic scorer), as ddnet-results.
+dexnet-results: setup
+	for p in dexnet dexnet-analytic; do \
+	  $(BIN)/bench run --policy $$p --objects ycb --robot ur5 --poses 5 --out $(B)/$${p}_ycb_ur5 || exit 1; \
+	  $(BIN)/bench run --policy $$p --objects ycb --robot floating --poses 5 --out $(B)/$${p}_ycb_floating || exit 1; \
+	  $(BIN)/bench eval-rect --policy $$p --data $(DATA) --split test --out $(B)/rect_$${p}_random-test || exit 1; \
+	  $(BIN)/bench run --policy $$p --objects random --split $(DATA):test --robot ur5 --poses 2 --out $(B)/$${p}_random-test_ur5 || exit 1; \
+	  $(BIN)/python -m bench.plan_latency --policy $$p --observations 200 --threads 2 --out $(B) || exit 1; done
+	$(BIN)/python -m policies.dexnet.train policies/dexnet/weights $(DATA) --split test
 	$(BIN)/python -m bench.tables
 
 # The rectangle baselines' README figures: as ddnet-results, then GG-CNN open vs closed loop
