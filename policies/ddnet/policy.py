@@ -6,7 +6,6 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from bench.errors import BenchError
@@ -16,7 +15,7 @@ from policies.common import metres_to_px
 from policies.ddnet.decode import DecodeConfig, decode
 from policies.ddnet.model import STRIDE, DDNetModel, ModelConfig
 from policies.training.views import apply_points, invert, network_input, scale_of, view_matrix
-from policies.training.weights import load_state, read_config
+from policies.training.weights import load_state, read_config, weights_folder, weights_info
 
 SHIPPED_WEIGHTS = Path(__file__).parent / "weights"
 MAX_OPENING_M = 0.10  # the gripper's stroke (bench.robot.gripper.GripperConfig.max_opening)
@@ -32,9 +31,7 @@ class DDNet:
     def __init__(self, weights: str = "", orientation_matching: bool = True, centre_matching: bool = True,
                  top_k: int = 70, orientation_threshold_deg: float = 30.0, min_centre_score: float = 0.1,
                  threads: int = 0) -> None:
-        folder = Path(weights) if weights else SHIPPED_WEIGHTS
-        if not weights and not (folder / "model.safetensors").is_file():
-            raise BenchError(f"{folder}: no shipped DD-Net weights; train them with `bench train ddnet --data DIR`")
+        folder = weights_folder(weights, self.shipped, "ddnet")
         config = read_config(folder)
         try:
             self.model_cfg = ModelConfig(**config["model"])
@@ -55,11 +52,9 @@ class DDNet:
 
     def describe(self) -> dict:
         """Which weights planned (recorded in summary.json): their hash and training record."""
-        import hashlib
         import json
 
-        info = {"weights": str(self.folder),
-                "sha256": hashlib.sha256((self.folder / "model.safetensors").read_bytes()).hexdigest(),
+        info = {**weights_info(self.folder),
                 "decode": {k: getattr(self.decode_cfg, k) for k in self.decode_cfg.__dataclass_fields__}}
         record = self.folder / "training.json"
         if record.is_file():

@@ -4,7 +4,6 @@ grasp-quality scorer (learned GQ-CNN-like network, or analytic without weights).
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +17,7 @@ from policies.dexnet.cem import CEMConfig, cross_entropy_search
 from policies.dexnet.model import GQCNN, GQConfig
 from policies.dexnet.sampler import AntipodalConfig, sample_antipodal
 from policies.dexnet.scoring import analytic_scores, learned_scores
-from policies.training.weights import load_state, read_config
+from policies.training.weights import load_state, read_config, weights_folder, weights_info
 
 JAW_M = 0.02
 
@@ -54,10 +53,7 @@ class DexNet:
         if threads:
             torch.set_num_threads(threads)
         if scorer == "learned":
-            folder = Path(weights) if weights else self.shipped
-            if not (folder / "model.safetensors").is_file():
-                raise BenchError(f"{folder}: no Dex-Net scorer weights; train them with `bench train dexnet --data DIR`, "
-                                 "or use --policy-opt scorer=analytic")
+            folder = weights_folder(weights, self.shipped, "dexnet", hint=", or use --policy-opt scorer=analytic")
             self.model = GQCNN(GQConfig(**read_config(folder)["model"]))
             load_state(folder, self.model)
             self.model.eval()
@@ -71,10 +67,7 @@ class DexNet:
     def describe(self) -> dict:
         info = {"scorer": self.scorer, "cem": {k: getattr(self.cem, k) for k in self.cem.__dataclass_fields__}}
         if self.folder is not None:
-            import hashlib
-
-            info["weights"] = str(self.folder)
-            info["sha256"] = hashlib.sha256((self.folder / "model.safetensors").read_bytes()).hexdigest()
+            info.update(weights_info(self.folder))
         return info
 
     def plan(self, obs: PolicyInput) -> list[Rectangle]:

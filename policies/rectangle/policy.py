@@ -17,7 +17,7 @@ from policies.rectangle.maps import RectDecodeConfig, decode_rect_maps
 from policies.rectangle.nets import MAP_NAMES, RectNetConfig, build_rectnet
 from policies.rectangle.train import transform_rect
 from policies.training.views import invert, network_input, view_matrix
-from policies.training.weights import load_state, read_config
+from policies.training.weights import load_state, read_config, weights_folder, weights_info
 
 JAW_M = 0.02  # the benchmark's default jaw, for the Rectangle's jaw size
 
@@ -30,10 +30,7 @@ class RectMapPolicy:
     name = "rectangle"
 
     def __init__(self, weights: str = "", threshold: float = -1.0, min_distance_px: int = -1, threads: int = 0) -> None:
-        folder = Path(weights) if weights else self.shipped
-        if not weights and not (folder / "model.safetensors").is_file():
-            raise BenchError(f"{folder}: no shipped {self.name} weights; train them with "
-                             f"`bench train {self.name} --data DIR`")
+        folder = weights_folder(weights, self.shipped, self.name)
         config = read_config(folder)
         try:
             self.model_cfg = RectNetConfig(**config["model"])
@@ -54,10 +51,7 @@ class RectMapPolicy:
         self.last_timing: dict[str, float] = {}
 
     def describe(self) -> dict:
-        import hashlib
-
-        return {"weights": str(self.folder),
-                "sha256": hashlib.sha256((self.folder / "model.safetensors").read_bytes()).hexdigest()}
+        return weights_info(self.folder)
 
     def plan(self, obs: PolicyInput) -> list[Rectangle]:
         t0 = time.perf_counter()

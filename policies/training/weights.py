@@ -25,6 +25,22 @@ def save_weights(folder: Path, model: torch.nn.Module, config: dict, record: dic
         (folder / RECORD_FILE).write_text(json.dumps(record, indent=2) + "\n")
 
 
+def weights_folder(weights: str, shipped: Path, name: str, hint: str = "") -> Path:
+    """The folder a learned policy loads: `weights` if given, else its shipped one, which
+    must exist (a one-line error that says how to make it)."""
+    folder = Path(weights) if weights else Path(shipped)
+    if not weights and not (folder / WEIGHTS_FILE).is_file():
+        raise BenchError(f"{folder}: no shipped {name} weights; train them with `bench train {name} --data DIR`{hint}")
+    return folder
+
+
+def weights_info(folder: Path) -> dict:
+    """What summary.json records of the weights that planned: their folder and hash."""
+    import hashlib
+
+    return {"weights": str(folder), "sha256": hashlib.sha256((folder / WEIGHTS_FILE).read_bytes()).hexdigest()}
+
+
 def read_config(folder: Path) -> dict:
     path = folder / CONFIG_FILE
     if not path.is_file():
