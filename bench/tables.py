@@ -75,13 +75,52 @@ def ablation_table(root: Path) -> str:
     return "\n".join(rows) + "\n"
 
 
+# The pairs the rectangle-baseline issue asks for, each on the same YCB UR5 scenes.
+PAIRS = (("ddnet", "grconvnet"), ("grconvnet", "ggcnn"), ("grconvnet", "centroid"), ("ggcnn", "centroid"),
+         ("ddnet", "ggcnn"))
+
+
+def pairs_table(root: Path) -> str:
+    rows = ["| A | B | YCB, UR5: p (A-only:B-only) | YCB, floating | test-split objects, UR5 |", "|---|---|---|---|---|"]
+    for a, b in PAIRS:
+        cells = [_p(root, a, b, run) for run in ("ycb_ur5", "ycb_floating", "random-test_ur5")]
+        rows.append(f"| `{a}` | `{b}` | {' | '.join(cells)} |")
+    return "\n".join(rows) + "\n"
+
+
+def _mean_replans(folder: Path) -> str:
+    path = folder / "trials.jsonl"
+    if not path.is_file():
+        return "-"
+    counts = [json.loads(line).get("replans", 0) for line in path.read_text().splitlines() if line.strip()]
+    return f"{sum(counts) / max(1, len(counts)):.1f}"
+
+
+def closed_loop_table(root: Path, policy: str = "ggcnn") -> str:
+    """Open vs closed loop, with and without the push, from `{policy}-loop_{nudge}_{hz}hz`."""
+    rows = ["| nudge | open loop (0 Hz) | closed loop (10 Hz) | replans per trial (10 Hz) | p, closed vs open "
+            "(closed-only:open-only) |", "|---|---|---|---|---|"]
+    for nudge in ("none", "push"):
+        open_, closed = (root / f"{policy}-loop_{nudge}_{hz}hz" for hz in (0, 10))
+        try:
+            r = compare_runs(closed, open_, allow_partial=True)
+            p_value = f"{r['p_value']:.2g} ({r['table']['a_only']}:{r['table']['b_only']})"
+        except BenchError:
+            p_value = "-"
+        rows.append(f"| {nudge} | {_rate(_summary(open_))} | {_rate(_summary(closed))} | {_mean_replans(closed)} "
+                    f"| {p_value} |")
+    return "\n".join(rows) + "\n"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--root", default="results/baselines")
     args = parser.parse_args()
     root = Path(args.root)
     print(comparison_table(root))
-    print(ablation_table(root), end="")
+    print(ablation_table(root))
+    print(pairs_table(root))
+    print(closed_loop_table(root), end="")
 
 
 if __name__ == "__main__":

@@ -45,3 +45,70 @@ def test_decoding_keeps_peaks_apart_and_above_threshold() -> None:
     assert len(got) == 2
     empty = decode_rect_maps(0.1 * m["quality"], m["cos2"], m["sin2"], m["width"], jaw_px=10)
     assert empty == []
+
+
+def _box_image(rect: Rectangle):
+    """A 96 px RGB-D image of a box, with `rect` as its only labelled grasp."""
+    import cv2
+
+    from policies.training.data import TrainingImage
+
+    rgb = np.full((96, 96, 3), 60, np.uint8)
+    depth = np.full((96, 96), 0.7, np.float32)
+    body = Rectangle(rect.x, rect.y, rect.theta_deg + 90, rect.opening * 0.6, rect.opening * 1.4).corners()
+    cv2.fillPoly(rgb, [body.astype(np.int32)], (220, 200, 40))
+    cv2.fillPoly(depth, [body.astype(np.int32)], 0.66)
+    dd = rect.to_double_dot()
+    return TrainingImage("a/0_a", "a", rgb, depth, np.array([[dd.p1, dd.p2]], np.float32), np.array([rect.jaw]),
+                         [rect])
+
+
+@pytest.mark.parametrize("arch", ["ggcnn", "grconvnet"])
+def test_tiny_rect_model_overfits_and_decodes_the_trained_grasp(arch: str) -> None:
+    torch = pytest.importorskip("torch")
+    from bench.metrics.rect import rect_correct
+    from policies.rectangle.nets import RectNetConfig
+    from policies.rectangle.train import RectMapTask, transform_rect
+    from policies.training.views import invert, view_matrix
+
+    torch.manual_seed(0)
+    truth = Rectangle(48, 48, 30, 36, 10)
+    task = RectMapTask(model=RectNetConfig(arch=arch, input_mode="rgbd", input_size=64, channels=8),
+                       width_loss="labelled")
+    image = _box_image(truth)
+    model = task.build_model()
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    x, t = task.batch([image] * 4, None)
+    losses = []
+    for _ in range(200):
+        loss, _ = task.loss(model(x), t)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    assert losses[-1] < losses[0] / 10
+    model.eval()
+    with torch.no_grad():
+        out = model(x[:1])
+    maps = {k: out[k][0, 0].numpy() for k in ("quality", "cos2", "sin2", "width")}
+    got = decode_rect_maps(maps["quality"], maps["cos2"], maps["sin2"], maps["width"], 1.0)
+    assert got
+    back = transform_rect(got[0], invert(view_matrix(image.depth.shape, 64)))
+    assert rect_correct(back, [truth], match_jaw=True)
+
+
+def test_labelled_width_loss_ignores_the_background() -> None:
+    torch = pytest.importorskip("torch")
+    from torch.nn import functional as F
+
+    from policies.rectangle.train import width_loss_region
+
+    m = paint_rect_maps([Rectangle(30, 30, 0, 45, 10)], (64, 64))
+    target, quality = torch.from_numpy(m["width"]), torch.from_numpy(m["quality"])
+    exact_on_grasp = target.clone()
+    exact_on_grasp[quality == 0] = 0.7  # wrong, but only where nothing is decoded
+    assert float(width_loss_region(F.mse_loss, exact_on_grasp, target, quality)) == 0.0
+    assert float(F.mse_loss(exact_on_grasp, target)) > 0.1
+    low = target * 0.5
+    assert float(width_loss_region(F.mse_loss, low, target, quality)) == pytest.approx(
+        float(((target[quality > 0] * 0.5) ** 2).mean()), rel=1e-5)

@@ -37,11 +37,14 @@ class RectMapTask:
     # Zoom up to 1.3x either way: the closed loop's wrist camera sees objects up to ~1.5x larger.
     augment: AugmentConfig = field(default_factory=lambda: AugmentConfig(scale=0.3))
     loss_kind: str = "mse"  # mse (GG-CNN) | smooth_l1 (GR-ConvNet)
+    # Which pixels train the width map: "all" as both papers (unlabelled pixels pull towards 0),
+    # or "labelled" (only where quality is 1). See width_loss_region() for why.
+    width_loss: str = "all"
     name: str = "ggcnn"
 
     def config(self) -> dict:
         return {"policy": self.name, "model": asdict(self.model), "decode": asdict(self.decode),
-                "augment": asdict(self.augment), "loss": self.loss_kind}
+                "augment": asdict(self.augment), "loss": self.loss_kind, "width_loss": self.width_loss}
 
     def build_model(self) -> torch.nn.Module:
         return build_rectnet(self.model)
@@ -61,6 +64,8 @@ class RectMapTask:
     def loss(self, out: dict, targets: dict) -> tuple[torch.Tensor, dict[str, float]]:
         fn = F.mse_loss if self.loss_kind == "mse" else F.smooth_l1_loss
         parts = {k: fn(out[k][:, 0], targets[k]) for k in MAP_NAMES}
+        if self.width_loss == "labelled":
+            parts["width"] = width_loss_region(fn, out["width"][:, 0], targets["width"], targets["quality"])
         return sum(parts.values()), {k: float(v.detach()) for k, v in parts.items()}
 
     def validate(self, model: torch.nn.Module, images: list[TrainingImage], device: torch.device) -> dict[str, float]:
@@ -82,25 +87,50 @@ class RectMapTask:
         return {"val_loss": sum(losses) / n, "val_rect_accuracy": correct / n, "score": correct / n}
 
 
+def width_loss_region(fn, pred: torch.Tensor, target: torch.Tensor, quality: torch.Tensor) -> torch.Tensor:
+    """The width loss over labelled pixels only, averaged per labelled pixel.
+
+    Why: over all pixels, the zero width of the unlabelled background drags a small
+    network's smooth output down at the grasp centres too, so the decoded openings come out
+    narrow and the fingers land on the object (GG-CNN at 10 epochs here: openings ~35 px for
+    labels of ~50 px, mostly collision failures). Background widths are never decoded.
+    """
+    mask = (quality > 0).to(pred.dtype)
+    per_pixel = fn(pred, target, reduction="none")
+    return (per_pixel * mask).sum() / mask.sum().clamp(min=1.0)
+
+
+TASK_OPTIONS = ("width_loss",)
+WIDTH_LOSSES = ("all", "labelled")
+
+
 def _typed(options: dict[str, str]) -> dict:
     fields = RectNetConfig.__dataclass_fields__
     unknown = [k for k in options if k not in fields]
     if unknown:
-        raise ValueError(f"unknown model option {', '.join(unknown)} (known: {', '.join(fields)})")
+        known = ", ".join([*fields, *TASK_OPTIONS])
+        raise ValueError(f"unknown model option {', '.join(unknown)} (known: {known})")
     default = RectNetConfig()
     return {k: type(getattr(default, k))(v) for k, v in options.items()}
 
 
+def _make_task(name: str, defaults: dict, loss_kind: str, options: dict[str, str]) -> RectMapTask:
+    model_opts = {k: v for k, v in options.items() if k not in TASK_OPTIONS}
+    width_loss = options.get("width_loss", "all")
+    if width_loss not in WIDTH_LOSSES:
+        raise ValueError(f"width_loss must be one of {', '.join(WIDTH_LOSSES)}, got {width_loss!r}")
+    cfg = RectNetConfig(**{**defaults, **_typed(model_opts)})
+    build_rectnet(cfg)
+    return RectMapTask(model=cfg, loss_kind=loss_kind, width_loss=width_loss, name=name)
+
+
 def make_ggcnn_task(options: dict[str, str]) -> RectMapTask:
     """GG-CNN: depth only, 300 px, MSE."""
-    cfg = RectNetConfig(**{"arch": "ggcnn", "input_mode": "depth", "input_size": 300, "channels": 32, **_typed(options)})
-    build_rectnet(cfg)
-    return RectMapTask(model=cfg, loss_kind="mse", name="ggcnn")
+    return _make_task("ggcnn", {"arch": "ggcnn", "input_mode": "depth", "input_size": 300, "channels": 32},
+                      "mse", options)
 
 
 def make_grconvnet_task(options: dict[str, str]) -> RectMapTask:
     """GR-ConvNet: RGB-D, 224 px, smooth L1."""
-    cfg = RectNetConfig(**{"arch": "grconvnet", "input_mode": "rgbd", "input_size": 224, "channels": 32,
-                           **_typed(options)})
-    build_rectnet(cfg)
-    return RectMapTask(model=cfg, loss_kind="smooth_l1", name="grconvnet")
+    return _make_task("grconvnet", {"arch": "grconvnet", "input_mode": "rgbd", "input_size": 224, "channels": 32},
+                      "smooth_l1", options)
