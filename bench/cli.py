@@ -178,6 +178,23 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _gate(args: argparse.Namespace) -> int:
+    from bench.gate import format_verdict, gate, read_outcomes, write_baseline
+
+    if args.write_baseline:
+        doc = write_baseline(Path(args.run), Path(args.write_baseline))
+        print(f"wrote {args.write_baseline}: `{doc['policy']}` {doc['successes']}/{doc['trials_count']} trials")
+        return 0
+    if not args.baseline:
+        raise BenchError("bench gate: give --baseline FILE (or --write-baseline FILE to make one)")
+    run, base = read_outcomes(Path(args.run)), read_outcomes(Path(args.baseline))
+    verdict = gate(run, base, alpha=args.alpha)
+    print(format_verdict(verdict, run, base))
+    if args.json:
+        Path(args.json).write_text(json.dumps(verdict.to_dict(), indent=1) + "\n")
+    return 0 if verdict.passed else 1
+
+
 def _add_units(p: argparse.ArgumentParser) -> None:
     from bench.objects.units import UNIT_CHOICES
 
@@ -222,6 +239,7 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {
     "eval-rect": (_eval_rect, "rectangle metric (IoU > 25%, angle < 30 deg) on a dataset, with its agreement with trials"),
     "assets": (_assets, "decompose a set with CoACD into assets/ (what ships with the project)"),
     "compare": (_compare, "paired comparison of two runs of the same scenes: 2x2 table, exact McNemar p, per object"),
+    "gate": (_gate, "CI gate: exit 1 when a run's success is significantly below a baseline's (one-sided test)"),
 }
 
 
@@ -315,6 +333,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run_b")
     p.add_argument("--partial", action="store_true", help="compare only the scenes both runs have")
     p.add_argument("--json", default="", help="also write the comparison as JSON to this file")
+    p = sub.add_parser("gate", help=COMMANDS["gate"][1])
+    p.add_argument("run", help="a `bench run` folder (or its trials.jsonl)")
+    p.add_argument("--baseline", default="", help="a baseline file (--write-baseline), run folder or trials.jsonl")
+    p.add_argument("--alpha", type=float, default=0.01, help="significance level of the one-sided test (default 0.01)")
+    p.add_argument("--write-baseline", default="", metavar="FILE",
+                   help="instead of gating, write RUN's per-trial outcomes as a baseline file to commit")
+    p.add_argument("--json", default="", help="also write the verdict as JSON to this file")
     return parser
 
 
