@@ -12,7 +12,7 @@ OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 DATA ?= data/random400
 EPOCHS ?= 40
 
-.PHONY: setup test test-slow bench assets perf perf-plan perf-dataset sensitivity data train ddnet-results dexnet-results rect-results clean
+.PHONY: setup test test-slow bench assets perf perf-plan perf-dataset sensitivity data train ci-baselines gate ddnet-results dexnet-results rect-results clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -102,6 +102,21 @@ sensitivity: setup
 # Planning latency of a policy (median over 200 observations, 2 threads): make perf-plan POLICY=ddnet
 perf-plan: setup
 	$(BIN)/python -m bench.plan_latency --policy $(POLICY) --observations 200 --threads 2
+
+# The CI gate (`.ci/run`): every shipped policy on a small fixed subset (the first 8 YCB objects
+# x 2 poses, seed 0, UR5), gated against results/baselines/ci/P.json. `make ci-baselines`
+# re-makes those files after a deliberate change (commit them with the change).
+SHIPPED := centroid random ddnet dexnet dexnet-analytic ggcnn grconvnet
+CI_RUN := --objects ycb --limit 8 --poses 2 --seed 0 --robot ur5
+ci-baselines: setup
+	for p in $(SHIPPED); do rm -rf results/ci/$$p; \
+	  $(BIN)/bench run --policy $$p $(CI_RUN) --out results/ci/$$p || exit 1; \
+	  $(BIN)/bench gate results/ci/$$p --write-baseline $(B)/ci/$$p.json || exit 1; done
+
+gate: setup
+	status=0; for p in $(SHIPPED); do rm -rf results/ci/$$p; \
+	  $(BIN)/bench run --policy $$p $(CI_RUN) --out results/ci/$$p > /dev/null || exit 2; \
+	  $(BIN)/bench gate results/ci/$$p --baseline $(B)/ci/$$p.json || status=1; done; exit $$status
 
 perf-dataset: setup
 	$(BIN)/python -m bench.dataset.throughput

@@ -6,9 +6,11 @@ import hashlib
 import json
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 from tqdm import tqdm
 
@@ -16,6 +18,7 @@ from bench.errors import BenchError
 from bench.grasp import Grasp
 from bench.objects.asset import SimObject, build_object
 from bench.objects.sets import ObjectSpec, resolve_set
+from bench.observation import Observation, file_safe
 from bench.policy import PolicyInput, load_policy
 from bench.results import git_commit, package_versions, read_trials, summarize, write_summary, write_tables
 from bench.scene import SceneConfig, UnsettledScene, build_scene_model, make_scene
@@ -49,11 +52,14 @@ def policy_input(obs, allow_mask: bool) -> PolicyInput:
                        K=obs.K, cam_pose=obs.cam_pose)
 
 
-def run_one(env: TrialEnv, scene, policy, seed: int, allow_mask: bool) -> TrialResult:
+def run_one(env: TrialEnv, scene, policy, seed: int, allow_mask: bool,
+            on_observation: Callable[[Observation], None] | None = None) -> TrialResult:
     """Observe, plan and execute one trial; the policy's failures are recorded, not raised."""
     t0 = time.perf_counter()
     env.reset(scene)
     obs = env.observe()
+    if on_observation is not None:
+        on_observation(obs)
     t_render = time.perf_counter() - t0
     t1 = time.perf_counter()
     try:
@@ -99,8 +105,19 @@ def _identity(config: dict) -> dict:
     return {k: v for k, v in config.items() if k not in ("limit", "poses", "split")}
 
 
-def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True) -> dict:
-    """Run (or resume) a benchmark into `out`; returns the summary."""
+OBSERVATIONS_DIR = "observations"
+
+
+def save_observation(obs: Observation, folder: Path, name: str) -> None:
+    """The trial's observation as a JPEG (quality 90, ~20 KB at 320 px), for reports: they
+    draw the executed grasp on it without the simulator. Output only; trials never read it."""
+    folder.mkdir(exist_ok=True)
+    cv2.imwrite(str(folder / f"{name}.jpg"), cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
+
+
+def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_observations: bool = True) -> dict:
+    """Run (or resume) a benchmark into `out`; returns the summary. With save_observations,
+    each trial's observation goes to out/observations/<object>_<pose>.jpg."""
     if cfg.trial.robot != cfg.robot:
         cfg = replace(cfg, trial=replace(cfg.trial, robot=cfg.robot))
     specs = resolve_set(cfg.objects, cfg.units)
@@ -113,6 +130,7 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True) -> dict
     config_doc = json.loads(json.dumps(asdict(cfg)))
     trials_path = out / "trials.jsonl"
     config_path = out / "config.json"
+    obs_dir = out / OBSERVATIONS_DIR if save_observations else None
     done = read_trials(trials_path)
     if done and config_path.is_file() and _identity(json.loads(config_path.read_text())) != _identity(config_doc):
         raise BenchError(f"{out}: holds a run with another config; use a new --out")
@@ -155,7 +173,9 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True) -> dict
                     rejected[spec.id] = str(exc)
                     break
                 t_settle = time.perf_counter() - t0
-                result = run_one(env, scene, policy, seed, cfg.allow_mask)
+                save = (lambda o, name=f"{file_safe(spec.id)}_{k}": save_observation(o, obs_dir, name)) \
+                    if obs_dir is not None else None
+                result = run_one(env, scene, policy, seed, cfg.allow_mask, on_observation=save)
                 result.timings = {"settle": round(t_settle, 5), **result.timings}
                 assert result.success or result.reason in FAILURE_REASONS
                 fh.write(json.dumps(trial_record(cfg, spec, k, seed, scene, result)) + "\n")

@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass, field
 import mujoco
 import numpy as np
 
-from bench.grasp import Grasp, WorldGrasp, WorldGraspConfig, as_rectangle, to_world
+from bench.grasp import Grasp, Rectangle, WorldGrasp, WorldGraspConfig, as_rectangle, to_world
 from bench.objects.asset import SimObject
 from bench.observation import Observation, observe, observe_from, place_object
 from bench.robot.base import Robot
@@ -424,7 +424,9 @@ class TrialEnv:
         rect = as_rectangle(grasp, jaw_px)
         result = TrialResult(False, None, executed_index=index, world_grasp=wg.to_dict(),
                              image_grasp={"x": rect.x, "y": rect.y, "theta_deg": rect.theta_deg,
-                                          "opening": rect.opening, "jaw": rect.jaw, "score": rect.score},
+                                          "opening": rect.opening, "jaw": rect.jaw, "score": rect.score,
+                                          # what the policy returned, so a report draws it as such
+                                          "kind": "rectangle" if isinstance(grasp, Rectangle) else "double_dot"},
                              timings=timings)
         self._rise = 0.0
         self._lost: dict | None = None
