@@ -12,7 +12,7 @@ OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 DATA ?= data/random400
 EPOCHS ?= 40
 
-.PHONY: setup test test-slow bench assets perf perf-plan perf-dataset sensitivity data train ci-baselines gate ddnet-results dexnet-results rect-results clean
+.PHONY: setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-dataset sensitivity data train ci-baselines gate ddnet-results dexnet-results rect-results clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +26,15 @@ setup: $(BIN)/.installed
 
 test: setup
 	$(BIN)/python -m pytest -q
+
+# The report's browser test: Debian's Chromium and Playwright (which drives that Chromium, no download).
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+browser-deps: setup
+	command -v chromium > /dev/null || ($(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq --no-install-recommends chromium)
+	$(BIN)/pip install --quiet -e '.[dev,browser]'
+
+test-browser: browser-deps
+	$(BIN)/python -m pytest -q -m browser
 
 test-slow: setup
 	$(BIN)/python -m pytest -q -m slow

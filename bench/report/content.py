@@ -1,0 +1,107 @@
+"""The report's content, built in one place; render.py only formats it.
+
+report_content(runs) -> dict:
+- "runs": one entry per run folder: name, folder, policy, objects, robot, seed, git_commit,
+  partial (no summary.json yet), successes, trials, rate, ci95 (Wilson), failures (reason ->
+  count), failure_chart (image key), objects (object, successes, trials, rate, thumbnail),
+  trials (object, pose, scene_seed, success, reason, detail, image), failures first.
+- "comparison" (two or more runs, else None): pairs (a, b: run indices; n paired trials,
+  a_only, b_only, p_value: exact McNemar, two-sided; unmatched), and objects: per object the
+  success rate of each run (None where a run lacks it) and their spread, largest first.
+- "images": image key -> {"mime", "data" (bytes)}.
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+
+from bench.compare import compare_runs
+from bench.errors import BenchError
+from bench.observation import file_safe
+from bench.report.figures import crop_around, draw_grasp, failure_chart, jpeg, read_rgb
+from bench.report.load import RunFolder
+from bench.stats import wilson_interval
+
+THUMB_PX = 96
+TRIAL_PX = 240
+MOST_DIFFERENT = 20
+
+
+def _trial_key(t: dict) -> tuple:
+    # failures first, then by reason, object and pose: the ones to look at lead
+    return (bool(t["success"]), str(t.get("reason") or ""), str(t["object"]), int(t["pose"]))
+
+
+def _run_content(i: int, run: RunFolder, images: dict, with_trials: bool) -> dict:
+    s = run.summary
+    n, k = len(run.trials), sum(bool(t["success"]) for t in run.trials)
+    lo, hi = wilson_interval(k, n)
+    failures: dict[str, int] = {}
+    for t in run.trials:
+        if not t["success"]:
+            failures[t["reason"]] = failures.get(t["reason"], 0) + 1
+    chart = f"run{i}_failures.png"
+    images[chart] = {"mime": "image/png", "data": failure_chart(failures, f"failure reasons: {run.name}")}
+    per_object: dict[str, dict] = {}
+    for t in sorted(run.trials, key=lambda t: (str(t["object"]), int(t["pose"]))):
+        row = per_object.setdefault(str(t["object"]), {"object": str(t["object"]), "successes": 0, "trials": 0,
+                                                      "thumbnail": None})
+        row["trials"] += 1
+        row["successes"] += bool(t["success"])
+        obs = run.observation(t)
+        if row["thumbnail"] is None and obs is not None:
+            key = f"run{i}_thumb_{file_safe(row['object'])}.jpg"
+            images[key] = {"mime": "image/jpeg", "data": jpeg(crop_around(read_rgb(obs), None), THUMB_PX, 80)}
+            row["thumbnail"] = key
+    for row in per_object.values():
+        row["rate"] = row["successes"] / row["trials"]
+    trials = []
+    for t in sorted(run.trials, key=_trial_key) if with_trials else []:
+        obs = run.observation(t)
+        key = None
+        if obs is not None:
+            key = f"run{i}_trial_{file_safe(str(t['object']))}_{int(t['pose'])}.jpg"
+            drawn = draw_grasp(read_rgb(obs), t.get("image_grasp"), bool(t["success"]))
+            images[key] = {"mime": "image/jpeg", "data": jpeg(crop_around(drawn, t.get("image_grasp")), TRIAL_PX, 80)}
+        trials.append({"object": str(t["object"]), "pose": int(t["pose"]), "scene_seed": t.get("scene_seed"),
+                       "success": bool(t["success"]), "reason": t.get("reason"), "detail": t.get("detail") or "",
+                       "image": key})
+    return {"name": run.name, "folder": str(run.path), "policy": s.get("policy"), "objects": s.get("objects"),
+            "robot": s.get("robot") or run.config.get("robot"), "seed": s.get("seed", run.config.get("seed")),
+            "git_commit": s.get("git_commit"), "partial": run.partial, "successes": k, "trials": n,
+            "rate": k / n, "ci95": [lo, hi], "failures": dict(sorted(failures.items(), key=lambda x: (-x[1], x[0]))),
+            "failure_chart": chart, "objects_table": list(per_object.values()), "trials_list": trials}
+
+
+def _comparison(runs: list[RunFolder], contents: list[dict]) -> dict | None:
+    if len(runs) < 2:
+        return None
+    pairs = []
+    for a, b in combinations(range(len(runs)), 2):
+        try:
+            r = compare_runs(runs[a].path, runs[b].path, allow_partial=True)
+        except BenchError as exc:  # different scenes: no paired test, say why
+            pairs.append({"a": a, "b": b, "n": 0, "error": str(exc)})
+            continue
+        pairs.append({"a": a, "b": b, "n": r["n"], "a_only": r["table"]["a_only"], "b_only": r["table"]["b_only"],
+                      "p_value": r["p_value"], "unmatched": r["unmatched"]})
+    rates: dict[str, list] = {}
+    for i, c in enumerate(contents):
+        for row in c["objects_table"]:
+            rates.setdefault(row["object"], [None] * len(contents))[i] = row["rate"]
+    objects = []
+    for obj, rs in rates.items():
+        known = [r for r in rs if r is not None]
+        objects.append({"object": obj, "rates": rs, "spread": max(known) - min(known) if len(known) > 1 else 0.0})
+    objects.sort(key=lambda o: (-o["spread"], o["object"]))
+    return {"pairs": pairs, "objects": objects[:MOST_DIFFERENT]}
+
+
+def report_content(runs: list[RunFolder], with_trials: bool = True) -> dict:
+    if not runs:
+        raise BenchError("bench report: give at least one run folder")
+    images: dict[str, dict] = {}
+    contents = [_run_content(i, r, images, with_trials) for i, r in enumerate(runs)]
+    title = contents[0]["name"] if len(runs) == 1 else " vs ".join(c["policy"] or "?" for c in contents)
+    return {"title": f"graspbench report: {title}", "runs": contents, "comparison": _comparison(runs, contents),
+            "images": images}

@@ -1,0 +1,60 @@
+"""Read one run folder for a report: its trials, its summary (or, for a run that was cut
+short, a summary built from the trials it has), its config and its saved observations."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from bench.compare import read_trials_lines
+from bench.errors import BenchError
+from bench.observation import file_safe
+from bench.results import summarize
+
+OBSERVATIONS_DIR = "observations"  # bench.runner writes <object>_<pose>.jpg there
+
+
+@dataclass(frozen=True)
+class RunFolder:
+    path: Path
+    trials: list[dict]
+    summary: dict
+    config: dict
+    partial: bool  # no summary.json yet: an interrupted or running run
+
+    @property
+    def name(self) -> str:
+        robot = self.summary.get("robot") or self.config.get("robot") or "?"
+        return f"{self.summary.get('policy', '?')} on {self.summary.get('objects', '?')}, {robot}"
+
+    def observation(self, trial: dict) -> Path | None:
+        path = self.path / OBSERVATIONS_DIR / f"{file_safe(str(trial['object']))}_{trial['pose']}.jpg"
+        return path if path.is_file() else None
+
+
+def _json(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError:
+        raise BenchError(f"{path}: not valid JSON") from None
+
+
+def load_run(folder: Path) -> RunFolder:
+    folder = Path(folder)
+    trials_path = folder / "trials.jsonl"
+    if not trials_path.is_file():
+        raise BenchError(f"{folder}: no trials.jsonl (not a `bench run` folder?)")
+    trials = read_trials_lines(trials_path)
+    config = _json(folder / "config.json") if (folder / "config.json").is_file() else {}
+    summary_path = folder / "summary.json"
+    if summary_path.is_file():
+        summary, partial = _json(summary_path), False
+    else:
+        header = {"metric_name": "Simulated grasp trials (partial run)", "policy": config.get("policy", "?"),
+                  "objects": config.get("objects", "?"), "robot": config.get("robot"), "seed": config.get("seed"),
+                  "config": config}
+        summary, partial = summarize(trials, header), True
+    if not trials:
+        raise BenchError(f"{trials_path}: no trials yet")
+    return RunFolder(folder, trials, summary, config, partial)
