@@ -195,6 +195,21 @@ def _gate(args: argparse.Namespace) -> int:
     return 0 if verdict.passed else 1
 
 
+def _report(args: argparse.Namespace) -> int:
+    from bench.report import load_run, report_content, write_report
+
+    runs = [load_run(Path(r)) for r in args.runs]
+    if args.out:
+        out = Path(args.out)
+    elif len(runs) == 1:
+        out = runs[0].path / "report"
+    else:
+        out = Path("results/reports") / "_vs_".join(r.path.name for r in runs)
+    md, page = write_report(report_content(runs, with_trials=not args.no_trials), out)
+    print(f"wrote {md} and {page}")
+    return 0
+
+
 def _add_units(p: argparse.ArgumentParser) -> None:
     from bench.objects.units import UNIT_CHOICES
 
@@ -239,8 +254,13 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {
     "eval-rect": (_eval_rect, "rectangle metric (IoU > 25%, angle < 30 deg) on a dataset, with its agreement with trials"),
     "assets": (_assets, "decompose a set with CoACD into assets/ (what ships with the project)"),
     "compare": (_compare, "paired comparison of two runs of the same scenes: 2x2 table, exact McNemar p, per object"),
+    "report": (_report, "report.md and a self-contained report.html of one run, or a comparison of several"),
     "gate": (_gate, "CI gate: exit 1 when a run's success is significantly below a baseline's (one-sided test)"),
 }
+
+
+# Verbs that only read result files: they must work where MuJoCo cannot render.
+NO_SIMULATOR = frozenset({"compare", "gate", "report"})
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -335,6 +355,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run_b")
     p.add_argument("--partial", action="store_true", help="compare only the scenes both runs have")
     p.add_argument("--json", default="", help="also write the comparison as JSON to this file")
+    p = sub.add_parser("report", help=COMMANDS["report"][1])
+    p.add_argument("runs", nargs="+", metavar="RUN_DIR", help="`bench run` folders (finished or partial)")
+    p.add_argument("--out", default="", help="default: RUN_DIR/report (one run) or results/reports/A_vs_B")
+    p.add_argument("--no-trials", action="store_true", help="leave out the per-trial pictures (a smaller file)")
     p = sub.add_parser("gate", help=COMMANDS["gate"][1])
     p.add_argument("run", help="a `bench run` folder (or its trials.jsonl)")
     p.add_argument("--baseline", default="", help="a baseline file (--write-baseline), run folder or trials.jsonl")
@@ -361,7 +385,7 @@ def _check_gl() -> str | None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    problem = _check_gl()
+    problem = None if args.command in NO_SIMULATOR else _check_gl()
     if problem:
         print(f"error: {problem}", file=sys.stderr)
         return 2
