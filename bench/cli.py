@@ -93,7 +93,7 @@ def _run(args: argparse.Namespace) -> int:
                     split=args.split or None, units=args.units, poses=args.poses, seed=args.seed,
                     robot=args.robot, limit=args.limit, allow_mask=args.allow_mask, scene=scene_config(args), trial=trial)
     out = Path(args.out or f"results/{args.policy.replace(':', '_').replace('.', '_')}_{args.objects.strip('/').replace('/', '_')}_{args.robot}")
-    summary = run_benchmark(cfg, out, save_observations=args.observations)
+    summary = run_benchmark(cfg, out, save_observations=args.observations, video=args.video)
     print((out / "per_object.md").read_text())
     lo, hi = summary["ci95"]
     print(f"{summary['policy']}: {summary['successes']}/{summary['trials']} = {100 * summary['success_rate']:.1f}% "
@@ -305,7 +305,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--nudge", default="none", choices=["none", "push", "turn"],
                    help="push or turn the object (seeded) after the first observation, so an open-loop plan goes stale")
     p.add_argument("--observations", action=argparse.BooleanOptionalAction, default=True,
-                   help="save each trial's observation (JPEG, ~20 KB) in OUT/observations/ for `bench report`")
+                   help="save each trial's observation (JPEG, ~6 KB) in OUT/observations/ for `bench report`")
+    p.add_argument("--video", default="none", choices=["none", "failures", "all"],
+                   help="side-camera MP4s of failed (or all) trials in OUT/videos/, linked from `bench report`")
     p = sub.add_parser("dataset", help=COMMANDS["dataset"][1])
     p.add_argument("--objects", default="random")
     _add_units(p)

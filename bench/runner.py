@@ -23,6 +23,7 @@ from bench.policy import PolicyInput, load_policy
 from bench.results import git_commit, package_versions, read_trials, summarize, write_summary, write_tables
 from bench.scene import SceneConfig, UnsettledScene, build_scene_model, make_scene
 from bench.trial import FAILURE_REASONS, TrialConfig, TrialEnv, TrialResult
+from bench.video import VIDEO_MODES, VIDEOS_DIR, TrialVideo
 
 
 @dataclass(frozen=True)
@@ -115,9 +116,15 @@ def save_observation(obs: Observation, folder: Path, name: str) -> None:
     cv2.imwrite(str(folder / f"{name}.jpg"), cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
 
 
-def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_observations: bool = True) -> dict:
+def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_observations: bool = True,
+                  video: str = "none") -> dict:
     """Run (or resume) a benchmark into `out`; returns the summary. With save_observations,
-    each trial's observation goes to out/observations/<object>_<pose>.jpg."""
+    each trial's observation goes to out/observations/<object>_<pose>.jpg; with video
+    "failures" or "all", a side-camera MP4 of those trials to out/videos/<object>_<pose>.mp4.
+    Neither changes a trial (they only render), so neither is part of the run's config."""
+    if video not in VIDEO_MODES:
+        raise BenchError(f"--video must be one of {', '.join(VIDEO_MODES)}, got {video!r}")
+    recorder = TrialVideo() if video != "none" else None
     if cfg.trial.robot != cfg.robot:
         cfg = replace(cfg, trial=replace(cfg.trial, robot=cfg.robot))
     specs = resolve_set(cfg.objects, cfg.units)
@@ -153,6 +160,7 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_ob
                 obj: SimObject = build_object(spec)
                 _, scene_model = build_scene_model(obj, cfg.scene)
                 env = TrialEnv(obj, cfg.scene, cfg.trial)
+                env.on_step = recorder
             except BenchError as exc:
                 rejected[spec.id] = str(getattr(exc, "problem", exc))
                 tqdm.write(f"rejected {spec.id}: {rejected[spec.id]}", file=sys.stderr)
@@ -173,9 +181,17 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_ob
                     rejected[spec.id] = str(exc)
                     break
                 t_settle = time.perf_counter() - t0
-                save = (lambda o, name=f"{file_safe(spec.id)}_{k}": save_observation(o, obs_dir, name)) \
-                    if obs_dir is not None else None
-                result = run_one(env, scene, policy, seed, cfg.allow_mask, on_observation=save)
+                name = f"{file_safe(spec.id)}_{k}"
+
+                def on_observation(o: Observation, name: str = name) -> None:
+                    if obs_dir is not None:
+                        save_observation(o, obs_dir, name)
+                    if recorder is not None:
+                        recorder.start(env)
+
+                result = run_one(env, scene, policy, seed, cfg.allow_mask, on_observation=on_observation)
+                if recorder is not None and (video == "all" or not result.success):
+                    recorder.write(out / VIDEOS_DIR / f"{name}.mp4")
                 result.timings = {"settle": round(t_settle, 5), **result.timings}
                 assert result.success or result.reason in FAILURE_REASONS
                 fh.write(json.dumps(trial_record(cfg, spec, k, seed, scene, result)) + "\n")

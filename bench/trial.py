@@ -205,6 +205,8 @@ class TrialEnv:
         self._phase_t0 = 0.0
         self._max_pen = 0.0
         self._on_phase: Callable[[str], None] | None = None
+        # Called after every physics step with the env (a video recorder); None: nothing.
+        self.on_step: Callable[["TrialEnv"], None] | None = None
 
     # --- state -------------------------------------------------------------------------
     def reset(self, scene: Scene) -> None:
@@ -322,6 +324,8 @@ class TrialEnv:
             self.drive.step(self.data)
             self.sim_time += dt
             self._check_penetration()
+            if self.on_step is not None:
+                self.on_step(self)
             if watch is not None:
                 watch(self.sim_time - self._phase_t0)
         self.target = path[-1].copy()

@@ -129,3 +129,21 @@ def test_report_in_headless_chromium(two_runs, tmp_path: Path) -> None:
         page.screenshot(path=str(tmp_path / "report.png"), full_page=False)
         browser.close()
     assert not problems, problems
+
+
+def test_video_of_failures_is_written_and_linked(tmp_path: Path) -> None:
+    import imageio.v2 as imageio
+
+    cfg = RunConfig(policy="random", objects="shapes", poses=1, limit=3, robot="floating")
+    summary = run_benchmark(cfg, tmp_path / "run", show_progress=False, video="failures")
+    trials = [json.loads(line) for line in (tmp_path / "run" / "trials.jsonl").read_text().splitlines()]
+    videos = {p.stem for p in (tmp_path / "run" / "videos").glob("*.mp4")}
+    assert videos == {f"{t['object']}_{t['pose']}" for t in trials if not t["success"]}
+    assert summary["trials"] - summary["successes"] == len(videos) > 0
+    clip = sorted((tmp_path / "run" / "videos").glob("*.mp4"))[0]
+    frames = [f for f in imageio.get_reader(clip)]  # list() asks its len(), which is inf
+    assert len(frames) > 5 and frames[0].shape == (240, 320, 3)
+    assert not np.array_equal(frames[0], frames[-1]), "the gripper moves"
+    md, page = write_report(report_content([load_run(tmp_path / "run")]), tmp_path / "rep")
+    assert f"(../run/videos/{clip.name})" in md.read_text()
+    assert f'href="../run/videos/{clip.name}"' in page.read_text()

@@ -4,7 +4,8 @@ report_content(runs) -> dict:
 - "runs": one entry per run folder: name, folder, policy, objects, robot, seed, git_commit,
   partial (no summary.json yet), successes, trials, rate, ci95 (Wilson), failures (reason ->
   count), failure_chart (image key), objects (object, successes, trials, rate, thumbnail),
-  trials (object, pose, scene_seed, success, reason, detail, image), failures first.
+  trials (object, pose, scene_seed, success, reason, detail, image, video: the MP4's
+  absolute path or None), failures first.
 - "comparison" (two or more runs, else None): pairs (a, b: run indices; n paired trials,
   a_only, b_only, p_value: exact McNemar, two-sided; unmatched), and objects: per object the
   success rate of each run (None where a run lacks it) and their spread, largest first.
@@ -65,7 +66,7 @@ def _run_content(i: int, run: RunFolder, images: dict, with_trials: bool) -> dic
             images[key] = {"mime": "image/jpeg", "data": jpeg(crop_around(drawn, t.get("image_grasp")), TRIAL_PX, 80)}
         trials.append({"object": str(t["object"]), "pose": int(t["pose"]), "scene_seed": t.get("scene_seed"),
                        "success": bool(t["success"]), "reason": t.get("reason"), "detail": t.get("detail") or "",
-                       "image": key})
+                       "image": key, "video": str(run.video(t).resolve()) if run.video(t) else None})
     return {"name": run.name, "folder": str(run.path), "policy": s.get("policy"), "objects": s.get("objects"),
             "robot": s.get("robot") or run.config.get("robot"), "seed": s.get("seed", run.config.get("seed")),
             "git_commit": s.get("git_commit"), "partial": run.partial, "successes": k, "trials": n,

@@ -13,6 +13,7 @@ from bench.observation import file_safe
 from bench.results import summarize
 
 OBSERVATIONS_DIR = "observations"  # bench.runner writes <object>_<pose>.jpg there
+VIDEOS_DIR = "videos"  # and, with --video, <object>_<pose>.mp4 here
 
 
 @dataclass(frozen=True)
@@ -30,6 +31,10 @@ class RunFolder:
 
     def observation(self, trial: dict) -> Path | None:
         path = self.path / OBSERVATIONS_DIR / f"{file_safe(str(trial['object']))}_{trial['pose']}.jpg"
+        return path if path.is_file() else None
+
+    def video(self, trial: dict) -> Path | None:
+        path = self.path / VIDEOS_DIR / f"{file_safe(str(trial['object']))}_{trial['pose']}.mp4"
         return path if path.is_file() else None
 
 

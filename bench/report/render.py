@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import base64
 import html
+import os
 from pathlib import Path
 
 FILES_DIR = "report_files"
@@ -27,7 +28,11 @@ def _pair_line(p: dict, runs: list[dict]) -> tuple[str, str, str, str]:
     return a, b, f"{p['n']}", f"p = {p['p_value']:.3g} ({p['a_only']} A-only, {p['b_only']} B-only)"
 
 
-def to_markdown(content: dict) -> str:
+def _link(video: str, base: Path | None) -> str:
+    return os.path.relpath(video, base) if base is not None else video
+
+
+def to_markdown(content: dict, base: Path | None = None) -> str:
     lines = [f"# {content['title']}", ""]
     runs = content["runs"]
     comp = content["comparison"]
@@ -55,7 +60,8 @@ def to_markdown(content: dict) -> str:
             lines += ["", "### Trials (failures first)", ""]
             for t in c["trials_list"]:
                 verdict = "success" if t["success"] else f"**{t['reason']}**: {t['detail']}"
-                lines.append(f"- {t['object']} pose {t['pose']} (scene seed {t['scene_seed']}): {verdict}")
+                video = f" [video]({_link(t['video'], base)})" if t.get("video") else ""
+                lines.append(f"- {t['object']} pose {t['pose']} (scene seed {t['scene_seed']}): {verdict}{video}")
                 if t["image"]:
                     lines.append(f"  ![{t['object']} {t['pose']}]({FILES_DIR}/{t['image']})")
         lines.append("")
@@ -91,7 +97,7 @@ def _td(text: str, value: object = None) -> str:
     return f'<td data-value="{v}">{text}</td>'
 
 
-def to_html(content: dict) -> str:
+def to_html(content: dict, base: Path | None = None) -> str:
     e = html.escape
     runs, comp = content["runs"], content["comparison"]
     out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">', f"<title>{e(content['title'])}</title>",
@@ -130,6 +136,9 @@ def to_html(content: dict) -> str:
                 verdict = ('<span class="ok">success</span>' if t["success"] else
                            f'<span class="fail"><b>{e(str(t["reason"]))}</b>: {e(t["detail"])}</span>')
                 alt = f"{t['object']} pose {t['pose']}"
+                if t.get("video"):
+                    verdict += f' <a href="{e(_link(t["video"], base))}">video</a>'
+
                 out.append(f'<div class="trial">{_img(content, t["image"], alt)}'
                            f"{e(t['object'])} pose {t['pose']}<br>{verdict}</div>")
             out.append("</div>")
@@ -145,6 +154,6 @@ def write_report(content: dict, out: Path) -> tuple[Path, Path]:
     for key, im in content["images"].items():
         (files / key).write_bytes(im["data"])
     md, page = out / "report.md", out / "report.html"
-    md.write_text(to_markdown(content))
-    page.write_text(to_html(content))
+    md.write_text(to_markdown(content, out.resolve()))
+    page.write_text(to_html(content, out.resolve()))
     return md, page
