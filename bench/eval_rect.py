@@ -28,7 +28,8 @@ from bench.metrics.rect import rect_correct, rect_iou
 from bench.objects.asset import build_object
 from bench.objects.sets import find_object, resolve_set
 from bench.policy import PolicyInput, load_policy
-from bench.results import git_commit, package_versions, read_trials, summarize, write_summary, write_tables
+from bench.provenance import git_commit, package_versions
+from bench.results import read_trials, summarize, write_summary, write_tables
 from bench.scene import SceneConfig, make_scene
 from bench.single_trial import nearest_jaw_size
 from bench.trial import TrialConfig, TrialEnv

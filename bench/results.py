@@ -1,42 +1,49 @@
-"""Result files: trials.jsonl, summary.json, per_object.md/.csv, and provenance."""
+"""Result files of `bench run` and `bench eval-rect`: trials.jsonl, summary.json (one schema,
+built here by summarize()), and per_object.md/.csv (formatted from the summary).
+
+summary.json, SUMMARY_SCHEMA below: the header the command passes (what was run, its config,
+provenance from bench.provenance) plus what summarize() computes from the trials. Readers
+(bench report, bench gate, bench.tables) rely on the computed fields and `policy`.
+"""
 
 from __future__ import annotations
 
 import csv
 import json
-import subprocess
 from collections import Counter
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
+from bench.provenance import objects_hash
 from bench.stats import wilson_interval
 
-PACKAGES = ("graspbench", "mujoco", "coacd", "trimesh", "numpy", "torch", "opencv-python-headless")
+# field -> (type, meaning). Required in every summary; commands add their own extra fields
+# (bench run: robot, poses, seed, unsettled_scenes, timing_means_s; eval-rect: split, agreement).
+SUMMARY_SCHEMA: dict[str, tuple[type | tuple[type, ...], str]] = {
+    "metric_name": (str, "what a success is: 'Simulated grasp trials' or 'Rectangle metric'"),
+    "policy": (str, "registered name or module:Class"),
+    "policy_options": (dict, "--policy-opt KEY=VALUE as given"),
+    "objects": (str, "object set (or data set) name"),
+    "allow_mask": (bool, "whether the policy saw the object mask"),
+    "config": (dict, "the full config (a run is a function of it and its seed)"),
+    "versions": (dict, "package versions (bench.provenance)"),
+    "git_commit": (str, "the code's commit, '-dirty' when it had changes"),
+    "trials": (int, "trials counted"),
+    "successes": (int, "successful trials"),
+    "success_rate": (float, "successes / trials (0 when there are none)"),
+    "ci95": (list, "95% Wilson interval of the success rate"),
+    "per_object": (dict, "object -> {successes, trials}"),
+    "failures": (dict, "failure reason -> count"),
+}
 
 
-def package_versions() -> dict[str, str]:
-    out = {}
-    for p in PACKAGES:
-        try:
-            out[p] = version(p)
-        except PackageNotFoundError:
-            out[p] = "not installed"
-    return out
-
-
-def git_commit() -> str:
-    try:
-        here = Path(__file__).resolve().parent
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
-        # results/ is output, not code: writing a run there does not make the code dirty
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!results"],
-                               cwd=here.parent, capture_output=True, text=True, timeout=5)
-        if sha.returncode != 0:
-            return "unknown"
-        return sha.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
+def check_summary(summary: dict, source: str = "summary") -> None:
+    """ValueError naming the first missing or mistyped field."""
+    for key, (kind, meaning) in SUMMARY_SCHEMA.items():
+        if key not in summary:
+            raise ValueError(f"{source}: missing '{key}' ({meaning})")
+        if not isinstance(summary[key], kind) or (kind is int and isinstance(summary[key], bool)):
+            raise ValueError(f"{source}: '{key}' should be {getattr(kind, '__name__', kind)}, "
+                             f"got {type(summary[key]).__name__}")
 
 def read_trials(path: Path) -> list[dict]:
     if not path.is_file():
@@ -65,8 +72,13 @@ def summarize(trials: list[dict], header: dict) -> dict:
     n = len(trials)
     k = sum(int(t["success"]) for t in trials)
     lo, hi = wilson_interval(k, n)
-    return {**header, "trials": n, "successes": k, "success_rate": k / n if n else 0.0,
-            "ci95": [round(lo, 4), round(hi, 4)], "per_object": per_object, "failures": dict(sorted(failures.items()))}
+    out = {**header, "trials": n, "successes": k, "success_rate": k / n if n else 0.0,
+           "ci95": [round(lo, 4), round(hi, 4)], "per_object": per_object, "failures": dict(sorted(failures.items()))}
+    hashes = {t["object"]: t["asset_hash"] for t in trials if t.get("asset_hash")}
+    if hashes:  # bench run: what each object was, as simulated (bench.provenance.object_hash)
+        out["asset_hashes"] = dict(sorted(hashes.items()))
+        out["objects_hash"] = objects_hash(hashes)
+    return out
 
 
 def write_tables(summary: dict, trials: list[dict], out: Path) -> str:

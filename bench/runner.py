@@ -20,7 +20,8 @@ from bench.objects.asset import SimObject, build_object
 from bench.objects.sets import ObjectSpec, resolve_set
 from bench.observation import Observation, file_safe
 from bench.policy import PolicyInput, load_policy
-from bench.results import git_commit, package_versions, read_trials, summarize, write_summary, write_tables
+from bench.provenance import git_commit, object_hash, package_versions
+from bench.results import read_trials, summarize, write_summary, write_tables
 from bench.scene import SceneConfig, UnsettledScene, build_scene_model, make_scene
 from bench.trial import FAILURE_REASONS, TrialConfig, TrialEnv, TrialResult
 from bench.video import VIDEO_MODES, VIDEOS_DIR, TrialVideo
@@ -77,8 +78,10 @@ def run_one(env: TrialEnv, scene, policy, seed: int, allow_mask: bool,
     return result
 
 
-def trial_record(cfg: RunConfig, spec: ObjectSpec, pose: int, seed: int, scene, result: TrialResult) -> dict:
-    return {"object": spec.id, "pose": pose, "scene_seed": seed, "policy": cfg.policy, "robot": cfg.robot,
+def trial_record(cfg: RunConfig, spec: ObjectSpec, pose: int, seed: int, scene, result: TrialResult,
+                 asset_hash: str = "") -> dict:
+    return {"object": spec.id, "asset_hash": asset_hash, "pose": pose, "scene_seed": seed, "policy": cfg.policy,
+            "robot": cfg.robot,
             "scene_settled": scene.settled, "drop_attempts": scene.attempts, "object_pose": scene.pose_dict(),
             **result.to_dict()}
 
@@ -158,6 +161,7 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_ob
                 continue
             try:
                 obj: SimObject = build_object(spec)
+                asset = object_hash(obj)
                 _, scene_model = build_scene_model(obj, cfg.scene)
                 env = TrialEnv(obj, cfg.scene, cfg.trial)
                 env.on_step = recorder
@@ -194,7 +198,7 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_ob
                     recorder.write(out / VIDEOS_DIR / f"{name}.mp4")
                 result.timings = {"settle": round(t_settle, 5), **result.timings}
                 assert result.success or result.reason in FAILURE_REASONS
-                fh.write(json.dumps(trial_record(cfg, spec, k, seed, scene, result)) + "\n")
+                fh.write(json.dumps(trial_record(cfg, spec, k, seed, scene, result, asset)) + "\n")
                 fh.flush()
                 bar.update(1)
     bar.close()

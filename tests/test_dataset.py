@@ -111,6 +111,9 @@ def test_resume_after_a_kill_gives_the_same_files(dataset, tmp_path):
 
 def test_eval_rect_reports_accuracy_and_agreement(dataset, tmp_path):
     summary = eval_rect(RectEvalConfig(policy="centroid", split="all"), dataset, tmp_path / "er", show_progress=False)
+    from bench.results import check_summary
+
+    check_summary(summary, "eval-rect")  # the same summary schema as bench run's
     assert summary["metric_name"] == "Rectangle metric" and summary["trials"] + summary["skipped_without_ground_truth"] == 6
     assert 0 <= summary["ci95"][0] <= summary["success_rate"] <= summary["ci95"][1] <= 1
     agree = summary["agreement_with_simulation"]

@@ -7,6 +7,7 @@ import trimesh
 
 from bench.policy import load_policy
 from bench.errors import BenchError
+from bench.results import check_summary
 from bench.runner import RunConfig, run_benchmark
 
 
@@ -23,6 +24,8 @@ def test_same_config_and_seed_give_the_same_trials(tmp_path):
     run_benchmark(cfg, tmp_path / "b", show_progress=False)
     assert _strip_timings(tmp_path / "a" / "trials.jsonl") == _strip_timings(tmp_path / "b" / "trials.jsonl")
     assert a["trials"] == 6 and a["seed"] == 5 and a["config"]["policy"] == "random"
+    check_summary(a, "bench run")
+    assert set(a["asset_hashes"]) == set(a["per_object"]) and len(a["objects_hash"]) == 16
     assert 0 <= a["ci95"][0] <= a["success_rate"] <= a["ci95"][1] <= 1
     assert sum(po["trials"] for po in a["per_object"].values()) == 6
     assert sum(a["failures"].values()) == a["trials"] - a["successes"]
@@ -124,3 +127,28 @@ def test_a_run_can_be_extended_in_place(tmp_path):
         sorted(map(json.dumps, _strip_timings(tmp_path / "f" / "trials.jsonl")))
     again = run_benchmark(small, tmp_path / "r", show_progress=False)
     assert again["trials"] == 2  # the summary covers the requested selection only
+
+
+def test_summary_schema_names_what_is_missing_or_mistyped():
+    good = {"metric_name": "m", "policy": "p", "policy_options": {}, "objects": "o", "allow_mask": True, "config": {},
+            "versions": {}, "git_commit": "x", "trials": 1, "successes": 1, "success_rate": 1.0, "ci95": [0.2, 1.0],
+            "per_object": {}, "failures": {}}
+    check_summary(good)
+    with pytest.raises(ValueError, match="missing 'ci95'"):
+        check_summary({k: v for k, v in good.items() if k != "ci95"})
+    with pytest.raises(ValueError, match="'trials' should be int"):
+        check_summary({**good, "trials": True})
+
+
+def test_object_hash_follows_what_is_simulated():
+    from dataclasses import replace
+
+    from bench.objects.asset import build_object
+    from bench.objects.sets import resolve_set
+    from bench.provenance import object_hash
+
+    spec = resolve_set("shapes")[0]
+    a, b = build_object(spec), build_object(spec)
+    assert object_hash(a) == object_hash(b)
+    heavier = replace(a, mass=replace(a.mass, mass=a.mass.mass * 2))
+    assert object_hash(heavier) != object_hash(a)

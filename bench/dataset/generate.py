@@ -36,7 +36,8 @@ from bench.grasp import Rectangle
 from bench.objects.asset import build_object
 from bench.objects.sets import ObjectSpec, resolve_set
 from bench.observation import file_safe
-from bench.results import git_commit, package_versions, read_trials
+from bench.provenance import git_commit, package_versions
+from bench.results import read_trials
 from bench.robot.gripper import JAW_SIZES
 from bench.runner import scene_seed
 from bench.scene import SceneConfig, build_scene_model, make_scene

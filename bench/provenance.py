@@ -1,0 +1,63 @@
+"""Where a result came from: package versions, the git commit, and content hashes of the
+objects that were simulated, so two results can be checked to come from the same code,
+physics and assets."""
+
+from __future__ import annotations
+
+import hashlib
+import subprocess
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+import numpy as np
+
+PACKAGES = ("graspbench", "mujoco", "coacd", "trimesh", "numpy", "torch", "opencv-python-headless")
+
+
+def package_versions() -> dict[str, str]:
+    out = {}
+    for p in PACKAGES:
+        try:
+            out[p] = version(p)
+        except PackageNotFoundError:
+            out[p] = "not installed"
+    return out
+
+
+def git_commit() -> str:
+    try:
+        here = Path(__file__).resolve().parent
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
+        # results/ is output, not code: writing a run there does not make the code dirty
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!results"],
+                               cwd=here.parent, capture_output=True, text=True, timeout=5)
+        if sha.returncode != 0:
+            return "unknown"
+        return sha.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def object_hash(obj) -> str:
+    """sha256 (16 hex digits) of what the simulation uses of an object (a bench.objects
+    SimObject): the normalised mesh, the collision hulls, the mass and inertia."""
+    h = hashlib.sha256()
+    # Vertices at float32, the precision MuJoCo stores meshes in (and the decomposition cache
+    # keeps), so a freshly computed and a cached decomposition hash alike.
+    for a in (obj.mesh.vertices, *obj.hulls):
+        arr = np.ascontiguousarray(np.asarray(a, np.float32))
+        h.update(str(arr.shape).encode())
+        h.update(arr.tobytes())
+    h.update(np.ascontiguousarray(np.asarray(obj.mesh.faces, np.int64)).tobytes())
+    m = obj.mass
+    h.update(np.asarray([m.mass, *m.com, *m.inertia, *m.iquat], np.float64).tobytes())
+    return h.hexdigest()[:16]
+
+
+def objects_hash(hashes: dict[str, str]) -> str:
+    """One hash over a run's per-object hashes (order-free)."""
+    return hashlib.sha256("".join(f"{k}={v};" for k, v in sorted(hashes.items())).encode()).hexdigest()[:16]
+
+
+def provenance() -> dict:
+    return {"versions": package_versions(), "git_commit": git_commit()}
