@@ -5,6 +5,8 @@ Reads, per policy P, the run folders `P_ycb_ur5`, `P_ycb_floating`, `P_random-te
 the rectangle-metric folder `rect_P_random-test` and the latency file `plan_P.json`, all
 under ROOT (`make ddnet-results` makes them), and pairs every policy with the centroid
 baseline on the same scenes (`bench compare`'s exact McNemar test). A missing file is a "-".
+`--readme README.md` rewrites the README's tables in place, between its
+`<!-- bench.tables:NAME -->` and `<!-- /bench.tables -->` markers.
 """
 
 from __future__ import annotations
@@ -112,15 +114,37 @@ def closed_loop_table(root: Path, policy: str = "ggcnn") -> str:
     return "\n".join(rows) + "\n"
 
 
+TABLES = {"comparison": comparison_table, "ablation": ablation_table, "pairs": pairs_table,
+          "closed-loop": closed_loop_table}
+
+
+def fill_markers(text: str, root: Path) -> str:
+    """Replace each `<!-- bench.tables:NAME -->` ... `<!-- /bench.tables -->` block's body with
+    the table NAME, written afresh from the runs under root."""
+    out, pos = [], 0
+    while (start := text.find("<!-- bench.tables:", pos)) >= 0:
+        head_end = text.index("-->", start) + 3
+        name = text[start + len("<!-- bench.tables:"): head_end - 3].strip()
+        if name not in TABLES:
+            raise BenchError(f"unknown table '{name}' in a bench.tables marker (known: {', '.join(TABLES)})")
+        end = text.index("<!-- /bench.tables -->", head_end)
+        out += [text[pos:head_end], "\n", TABLES[name](root)]
+        pos = end
+    return "".join(out) + text[pos:]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--root", default="results/baselines")
+    parser.add_argument("--readme", default="", help="rewrite the marked tables of this Markdown file in place")
     args = parser.parse_args()
     root = Path(args.root)
-    print(comparison_table(root))
-    print(ablation_table(root))
-    print(pairs_table(root))
-    print(closed_loop_table(root), end="")
+    if args.readme:
+        path = Path(args.readme)
+        path.write_text(fill_markers(path.read_text(), root))
+        print(f"rewrote the marked tables of {path}")
+        return
+    print("\n".join(fn(root) for fn in TABLES.values()), end="")
 
 
 if __name__ == "__main__":

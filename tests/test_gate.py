@@ -107,3 +107,16 @@ def test_gate_passes_a_rerun_and_fails_grasps_shifted_3cm(tmp_path: Path, monkey
     assert bad.stdout.startswith("FAIL") and "significantly below" in bad.stdout
     verdict = json.loads((tmp_path / "v.json").read_text())
     assert verdict["baseline_only"] >= 7 and verdict["p_value"] < 0.01
+
+
+def test_readme_tables_are_rewritten_between_their_markers(tmp_path: Path) -> None:
+    from bench.tables import fill_markers
+
+    text = "intro\n<!-- bench.tables:ablation -->\nstale table\n<!-- /bench.tables -->\noutro\n"
+    out = fill_markers(text, tmp_path)  # no runs: every cell is "-"
+    assert out.startswith("intro\n<!-- bench.tables:ablation -->\n| orientation matching")
+    assert "stale table" not in out and out.endswith("<!-- /bench.tables -->\noutro\n")
+    assert "| `ddnet` | - |" in out
+    assert fill_markers(out, tmp_path) == out
+    with pytest.raises(BenchError, match="unknown table 'nope'"):
+        fill_markers("<!-- bench.tables:nope -->\n<!-- /bench.tables -->", tmp_path)
