@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 from bench.errors import BenchError
+from bench.results import read_json
 from bench.stats import mcnemar_exact, wilson_interval
 
 Key = tuple[str, int, int]
@@ -36,30 +37,32 @@ def read_trials_lines(path: Path) -> list[dict]:
     return [r for r in rows if "skipped" not in r]  # scenes that never settled were never trials
 
 
-def _load_run(folder: Path) -> tuple[dict[Key, bool], dict[Key, str], dict]:
-    """success and object by trial key, and the summary ({} if the run has none yet)."""
-    path = folder / "trials.jsonl"
-    if not path.is_file():
-        raise BenchError(f"{folder}: no trials.jsonl (not a `bench run` folder?)")
+def outcomes_by_scene(rows: list[dict], source: str) -> dict[Key, bool]:
+    """success by (object, pose, scene_seed); BenchError on a malformed or repeated trial."""
     success: dict[Key, bool] = {}
-    objects: dict[Key, str] = {}
-    rows = read_trials_lines(path)
     for row in rows:
         try:
             key = (str(row["object"]), int(row["pose"]), int(row["scene_seed"]))
             ok = bool(row["success"])
         except (KeyError, TypeError, ValueError) as exc:
-            raise BenchError(f"{path}: a trial lacks object/pose/scene_seed/success ({exc})") from None
+            raise BenchError(f"{source}: a trial lacks object/pose/scene_seed/success ({exc})") from None
         if key in success:
-            raise BenchError(f"{path}: trial {key} appears twice")
-        success[key], objects[key] = ok, key[0]
+            raise BenchError(f"{source}: trial {key} appears twice")
+        success[key] = ok
+    return success
+
+
+def _load_run(folder: Path) -> tuple[dict[Key, bool], dict[Key, str], dict]:
+    """success and object by trial key, and the summary ({} if the run has none yet)."""
+    path = folder / "trials.jsonl"
+    if not path.is_file():
+        raise BenchError(f"{folder}: no trials.jsonl (not a `bench run` folder?)")
+    rows = read_trials_lines(path)
+    success = outcomes_by_scene(rows, str(path))
+    objects = {key: key[0] for key in success}
     summary_path = folder / "summary.json"
-    summary: dict = {}
-    if summary_path.is_file():  # an interrupted run has trials but no summary yet
-        try:
-            summary = json.loads(summary_path.read_text())
-        except json.JSONDecodeError:
-            raise BenchError(f"{summary_path}: not valid JSON") from None
+    # an interrupted run has trials but no summary yet
+    summary: dict = read_json(summary_path) if summary_path.is_file() else {}
     if "policy" not in summary and rows:
         summary["policy"] = rows[0].get("policy", "?")  # every trial records its policy too
     return success, objects, summary

@@ -24,8 +24,9 @@ from pathlib import Path
 
 from scipy.stats import binom, fisher_exact
 
-from bench.compare import Key, read_trials_lines
+from bench.compare import Key, outcomes_by_scene, read_trials_lines
 from bench.errors import BenchError
+from bench.results import read_json
 from bench.stats import wilson_interval
 
 BASELINE_FORMAT = "graspbench-baseline/1"
@@ -55,27 +56,11 @@ class Outcomes:
 
 
 def _outcomes_from_rows(rows: list[dict], source: str, config: dict) -> Outcomes:
-    success: dict[Key, bool] = {}
-    for row in rows:
-        try:
-            key = (str(row["object"]), int(row["pose"]), int(row["scene_seed"]))
-            ok = bool(row["success"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise BenchError(f"{source}: a trial lacks object/pose/scene_seed/success ({exc})") from None
-        if key in success:
-            raise BenchError(f"{source}: trial {key} appears twice")
-        success[key] = ok
+    success = outcomes_by_scene(rows, source)
     if not success:
         raise BenchError(f"{source}: no trials")
-    policy = str(config.get("policy") or (rows[0].get("policy") if rows else "?"))
+    policy = str(config.get("policy") or rows[0].get("policy", "?"))
     return Outcomes(source, policy, success, config)
-
-
-def _read_json(path: Path) -> dict:
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError:
-        raise BenchError(f"{path}: not valid JSON") from None
 
 
 def read_outcomes(path: Path) -> Outcomes:
@@ -86,15 +71,15 @@ def read_outcomes(path: Path) -> Outcomes:
         if not trials.is_file():
             raise BenchError(f"{path}: no trials.jsonl (not a `bench run` folder?)")
         config_path = path / "config.json"
-        config = _read_json(config_path) if config_path.is_file() else {}
+        config = read_json(config_path) if config_path.is_file() else {}
         return _outcomes_from_rows(read_trials_lines(trials), str(path), config)
     if not path.is_file():
         raise BenchError(f"{path}: no such run folder or baseline file")
     if path.suffix == ".jsonl":
         config_path = path.parent / "config.json"
-        config = _read_json(config_path) if config_path.is_file() else {}
+        config = read_json(config_path) if config_path.is_file() else {}
         return _outcomes_from_rows(read_trials_lines(path), str(path), config)
-    doc = _read_json(path)
+    doc = read_json(path)
     if doc.get("format") != BASELINE_FORMAT:
         raise BenchError(f"{path}: not a graspbench baseline (expected \"format\": \"{BASELINE_FORMAT}\"; "
                          "write one with `bench gate --write-baseline FILE RUN_DIR`)")

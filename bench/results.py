@@ -13,6 +13,7 @@ import json
 from collections import Counter
 from pathlib import Path
 
+from bench.errors import BenchError
 from bench.provenance import objects_hash
 from bench.stats import wilson_interval
 
@@ -44,6 +45,14 @@ def check_summary(summary: dict, source: str = "summary") -> None:
         if not isinstance(summary[key], kind) or (kind is int and isinstance(summary[key], bool)):
             raise ValueError(f"{source}: '{key}' should be {getattr(kind, '__name__', kind)}, "
                              f"got {type(summary[key]).__name__}")
+
+def read_json(path: Path) -> dict:
+    """A result file's JSON; BenchError naming the file when it is not JSON."""
+    try:
+        return json.loads(Path(path).read_text())
+    except json.JSONDecodeError:
+        raise BenchError(f"{path}: not valid JSON") from None
+
 
 def read_trials(path: Path) -> list[dict]:
     if not path.is_file():

@@ -3,14 +3,13 @@ short, a summary built from the trials it has), its config and its saved observa
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 from bench.compare import read_trials_lines
 from bench.errors import BenchError
 from bench.observation import file_safe
-from bench.results import summarize
+from bench.results import read_json, summarize
 
 OBSERVATIONS_DIR = "observations"  # bench.runner writes <object>_<pose>.jpg there
 VIDEOS_DIR = "videos"  # and, with --video, <object>_<pose>.mp4 here
@@ -38,23 +37,16 @@ class RunFolder:
         return path if path.is_file() else None
 
 
-def _json(path: Path) -> dict:
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError:
-        raise BenchError(f"{path}: not valid JSON") from None
-
-
 def load_run(folder: Path) -> RunFolder:
     folder = Path(folder)
     trials_path = folder / "trials.jsonl"
     if not trials_path.is_file():
         raise BenchError(f"{folder}: no trials.jsonl (not a `bench run` folder?)")
     trials = read_trials_lines(trials_path)
-    config = _json(folder / "config.json") if (folder / "config.json").is_file() else {}
+    config = read_json(folder / "config.json") if (folder / "config.json").is_file() else {}
     summary_path = folder / "summary.json"
     if summary_path.is_file():
-        summary, partial = _json(summary_path), False
+        summary, partial = read_json(summary_path), False
     else:
         header = {"metric_name": "Simulated grasp trials (partial run)", "policy": config.get("policy", "?"),
                   "objects": config.get("objects", "?"), "robot": config.get("robot"), "seed": config.get("seed"),
