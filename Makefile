@@ -12,7 +12,7 @@ OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 DATA ?= data/random400
 EPOCHS ?= 40
 
-.PHONY: setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-dataset sensitivity data train ci-baselines gate ddnet-results dexnet-results rect-results clean
+.PHONY: setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-dataset sensitivity data train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -73,7 +73,7 @@ ddnet-results: setup
 	$(BIN)/bench compare $(B)/ddnet_ycb_ur5 $(B)/centroid_ycb_ur5
 	$(BIN)/bench compare $(B)/ddnet_ycb_floating $(B)/centroid_ycb_floating
 	$(BIN)/bench compare $(B)/ddnet_random-test_ur5 $(B)/centroid_random-test_ur5
-	$(BIN)/python -m bench.tables
+	$(BIN)/python -m bench.tables --readme README.md
 
 # The Dex-Net-like policy's README figures (learned and analytic scorer), as ddnet-results.
 dexnet-results: setup
@@ -84,7 +84,7 @@ dexnet-results: setup
 	  $(BIN)/bench run --policy $$p --objects random --split $(DATA):test --robot ur5 --poses 2 --out $(B)/$${p}_random-test_ur5 || exit 1; \
 	  $(BIN)/python -m bench.plan_latency --policy $$p --observations 200 --threads 2 --out $(B) || exit 1; done
 	$(BIN)/python -m policies.dexnet.train policies/dexnet/weights $(DATA) --split test
-	$(BIN)/python -m bench.tables
+	$(BIN)/python -m bench.tables --readme README.md
 
 # The rectangle baselines' README figures: as ddnet-results, then GG-CNN open vs closed loop
 # (10 Hz from the wrist camera), with and without a 3 cm push, paired on the same scenes.
@@ -102,7 +102,7 @@ rect-results: setup
 	$(BIN)/bench compare $(B)/ggcnn-loop_push_10hz $(B)/ggcnn-loop_push_0hz
 	$(BIN)/bench compare $(B)/ddnet_ycb_ur5 $(B)/grconvnet_ycb_ur5
 	$(BIN)/bench compare $(B)/grconvnet_ycb_ur5 $(B)/ggcnn_ycb_ur5
-	$(BIN)/python -m bench.tables
+	$(BIN)/python -m bench.tables --readme README.md
 
 # Friction x solver sensitivity of centroid and random (12 UR5 runs of 78 YCB objects x 2 poses, ~12 min).
 sensitivity: setup
@@ -121,6 +121,11 @@ ci-baselines: setup
 	for p in $(SHIPPED); do rm -rf results/ci/$$p; \
 	  $(BIN)/bench run --policy $$p $(CI_RUN) --out results/ci/$$p || exit 1; \
 	  $(BIN)/bench gate results/ci/$$p --write-baseline $(B)/ci/$$p.json || exit 1; done
+
+# Everything in results/baselines/: the full-benchmark runs behind the README's tables, the CI
+# subsets, and the README's tables themselves (bench.tables rewrites them between markers).
+baselines: ddnet-results dexnet-results rect-results ci-baselines
+	$(BIN)/python -m bench.tables --readme README.md
 
 gate: setup
 	status=0; for p in $(SHIPPED); do rm -rf results/ci/$$p; \
