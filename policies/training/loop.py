@@ -26,7 +26,7 @@ import torch
 from tqdm import tqdm
 
 from bench.errors import BenchError
-from bench.results import git_commit, package_versions
+from bench.provenance import git_commit, package_versions
 from policies.training.data import TrainingImage, load_images, read_splits
 from policies.training.weights import save_weights
 
