@@ -90,10 +90,12 @@ class RectMapTask:
 def width_loss_region(fn, pred: torch.Tensor, target: torch.Tensor, quality: torch.Tensor) -> torch.Tensor:
     """The width loss over labelled pixels only, averaged per labelled pixel.
 
-    Why: over all pixels, the zero width of the unlabelled background drags a small
-    network's smooth output down at the grasp centres too, so the decoded openings come out
-    narrow and the fingers land on the object (GG-CNN at 10 epochs here: openings ~35 px for
-    labels of ~50 px, mostly collision failures). Background widths are never decoded.
+    Why: over all pixels the loss is dominated by the zero width of the unlabelled background,
+    and a small network learns "zero outside, about the mean width inside a grasp". GG-CNN
+    trained that way for 10 epochs here decoded 35-36 px for most grasps whatever the object
+    (correlation with the nearest labelled opening on the validation images: -0.4), and most
+    of its trials failed as collisions of fingers set too narrow for wide objects. Background
+    widths are never decoded, so they need no target.
     """
     mask = (quality > 0).to(pred.dtype)
     per_pixel = fn(pred, target, reduction="none")
