@@ -84,6 +84,9 @@ def test_grasps_are_drawn_as_the_policy_returned_them() -> None:
 def test_a_folder_without_trials_is_one_clear_error(tmp_path: Path) -> None:
     with pytest.raises(BenchError, match="no trials.jsonl"):
         load_run(tmp_path)
+    (tmp_path / "trials.jsonl").write_text(json.dumps({"object": "a", "image": "a/0", "success": True}) + "\n")
+    with pytest.raises(BenchError, match="not the trials of a `bench run`"):
+        load_run(tmp_path)
 
 
 def test_bench_report_command(two_runs, tmp_path: Path) -> None:

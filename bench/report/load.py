@@ -54,4 +54,7 @@ def load_run(folder: Path) -> RunFolder:
         summary, partial = summarize(trials, header), True
     if not trials:
         raise BenchError(f"{trials_path}: no trials yet")
+    if any("pose" not in t or "scene_seed" not in t for t in trials):
+        raise BenchError(f"{trials_path}: not the trials of a `bench run` (no pose/scene_seed; "
+                         "`bench eval-rect` folders are summarised in their per_object.md)")
     return RunFolder(folder, trials, summary, config, partial)
