@@ -163,7 +163,7 @@ def eval_rect(cfg: RectEvalConfig, data: Path, out: Path, show_progress: bool = 
         header["policy_info"] = policy.describe()
     summary = summarize(rows, header)
     write_summary(summary, out)
-    write_tables(summary, rows, out)
+    write_tables(summary, out)
     return summary
 
 

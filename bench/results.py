@@ -32,7 +32,7 @@ SUMMARY_SCHEMA: dict[str, tuple[type | tuple[type, ...], str]] = {
     "successes": (int, "successful trials"),
     "success_rate": (float, "successes / trials (0 when there are none)"),
     "ci95": (list, "95% Wilson interval of the success rate"),
-    "per_object": (dict, "object -> {successes, trials}"),
+    "per_object": (dict, "object -> {successes, trials, failures: reason -> count}"),
     "failures": (dict, "failure reason -> count"),
 }
 
@@ -70,14 +70,17 @@ def read_trials(path: Path) -> list[dict]:
 
 
 def summarize(trials: list[dict], header: dict) -> dict:
-    per_object: dict[str, dict[str, int]] = {}
+    per_object: dict[str, dict] = {}
     failures: Counter[str] = Counter()
     for t in trials:
-        po = per_object.setdefault(t["object"], {"successes": 0, "trials": 0})
+        po = per_object.setdefault(t["object"], {"successes": 0, "trials": 0, "failures": {}})
         po["trials"] += 1
         po["successes"] += int(t["success"])
         if not t["success"]:
             failures[t["reason"]] += 1
+            po["failures"][t["reason"]] = po["failures"].get(t["reason"], 0) + 1
+    for po in per_object.values():
+        po["failures"] = dict(sorted(po["failures"].items()))
     n = len(trials)
     k = sum(int(t["success"]) for t in trials)
     lo, hi = wilson_interval(k, n)
@@ -90,12 +93,10 @@ def summarize(trials: list[dict], header: dict) -> dict:
     return out
 
 
-def write_tables(summary: dict, trials: list[dict], out: Path) -> str:
-    """per_object.csv and per_object.md (the paper's k/3 table); returns the markdown."""
-    reasons: dict[str, Counter] = {}
-    for t in trials:
-        if not t["success"]:
-            reasons.setdefault(t["object"], Counter())[t["reason"]] += 1
+def write_tables(summary: dict, out: Path) -> str:
+    """per_object.csv and per_object.md (the paper's k/3 table), formatted from the summary
+    alone; returns the markdown."""
+    reasons = {oid: po.get("failures", {}) for oid, po in summary["per_object"].items()}
     with (out / "per_object.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["object", "successes", "trials", "rate", "failures"])

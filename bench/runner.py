@@ -215,7 +215,7 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_ob
         header["policy_info"] = policy.describe()
     summary = summarize(trials, header)
     write_summary(summary, out)
-    write_tables(summary, trials, out)
+    write_tables(summary, out)
     return summary
 
 

@@ -28,6 +28,11 @@ def test_same_config_and_seed_give_the_same_trials(tmp_path):
     assert set(a["asset_hashes"]) == set(a["per_object"]) and len(a["objects_hash"]) == 16
     assert 0 <= a["ci95"][0] <= a["success_rate"] <= a["ci95"][1] <= 1
     assert sum(po["trials"] for po in a["per_object"].values()) == 6
+    by_object = {}
+    for po in a["per_object"].values():
+        for reason, count in po["failures"].items():
+            by_object[reason] = by_object.get(reason, 0) + count
+    assert by_object == a["failures"]  # per_object.md formats these; it reads no trials
     assert sum(a["failures"].values()) == a["trials"] - a["successes"]
     for name in ("summary.json", "per_object.md", "per_object.csv", "config.json"):
         assert (tmp_path / "a" / name).is_file()
