@@ -44,6 +44,7 @@ POLICIES: dict[str, str | tuple[str, dict[str, str]]] = {
     "ddnet-no-centre": ("policies.ddnet:DDNet", {"centre_matching": "false"}),
     "ddnet-no-matching": ("policies.ddnet:DDNet", {"orientation_matching": "false", "centre_matching": "false"}),
     "ggcnn": "policies.rectangle.policy:GGCNN",
+    "grconvnet": "policies.rectangle.policy:GRConvNet",
     "dexnet": "policies.dexnet:DexNet",
     "dexnet-analytic": ("policies.dexnet:DexNet", {"scorer": "analytic"}),
 }
