@@ -6,6 +6,10 @@ import numpy as np
 
 from bench.policy import PolicyInput
 
+# The gripper's stroke (bench.robot.gripper.GripperConfig.max_opening): the learned policies
+# drop grasps wider than this, since no finger setting can straddle them.
+GRIPPER_MAX_OPENING_M = 0.10
+
 
 def object_mask(obs: PolicyInput, min_height: float = 0.003) -> np.ndarray:
     """The mask if the run provides it, else everything `min_height` above the support
@@ -32,5 +36,7 @@ def extent_along(mask: np.ndarray, centre: np.ndarray, direction: np.ndarray, ma
 
 
 def metres_to_px(metres: float, obs: PolicyInput) -> float:
+    """A length in metres as pixels at the reference depth: the image's median depth (the
+    table, for the objects of a top-down scene), so a size on the table maps exactly."""
     depth = float(np.median(obs.depth))
     return metres * obs.K[0, 0] / depth

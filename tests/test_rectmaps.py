@@ -112,3 +112,21 @@ def test_labelled_width_loss_ignores_the_background() -> None:
     low = target * 0.5
     assert float(width_loss_region(F.mse_loss, low, target, quality)) == pytest.approx(
         float(((target[quality > 0] * 0.5) ** 2).mean()), rel=1e-5)
+
+
+def test_rect_policy_drops_grasps_wider_than_the_stroke(monkeypatch) -> None:
+    pytest.importorskip("torch")
+    from bench.policy import PolicyInput, load_policy
+    from policies.common import GRIPPER_MAX_OPENING_M, metres_to_px
+    from policies.rectangle import policy as rect_policy
+
+    policy = load_policy("ggcnn")
+    depth = np.full((320, 320), 0.7, np.float32)
+    K = np.array([[386.0, 0, 159.5], [0, 386.0, 159.5], [0, 0, 1]])
+    obs = PolicyInput(rgb=np.zeros((320, 320, 3), np.uint8), depth=depth, mask=None, K=K, cam_pose=np.eye(4))
+    size = policy.model_cfg.input_size
+    narrow, wide = Rectangle(size / 2, size / 2, 0, 30, 10, 0.5), Rectangle(size / 2, size / 2, 0, 0.95 * size, 10, 0.9)
+    monkeypatch.setattr(rect_policy, "decode_rect_maps", lambda *a, **k: [wide, narrow])
+    got = policy.plan(obs)
+    assert len(got) == 1 and got[0].score == 0.5
+    assert got[0].opening <= metres_to_px(GRIPPER_MAX_OPENING_M, obs)

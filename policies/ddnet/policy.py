@@ -11,14 +11,13 @@ import torch
 from bench.errors import BenchError
 from bench.grasp import DoubleDot
 from bench.policy import PolicyInput
-from policies.common import metres_to_px
+from policies.common import GRIPPER_MAX_OPENING_M, metres_to_px
 from policies.ddnet.decode import DecodeConfig, decode
 from policies.ddnet.model import STRIDE, DDNetModel, ModelConfig
 from policies.training.views import apply_points, invert, network_input, scale_of, view_matrix
 from policies.training.weights import load_state, read_config, weights_folder, weights_info
 
 SHIPPED_WEIGHTS = Path(__file__).parent / "weights"
-MAX_OPENING_M = 0.10  # the gripper's stroke (bench.robot.gripper.GripperConfig.max_opening)
 
 
 class DDNet:
@@ -71,7 +70,7 @@ class DDNet:
         with torch.inference_mode():
             out = self.model(x)
         t1 = time.perf_counter()
-        max_px = metres_to_px(MAX_OPENING_M, obs) * scale_of(M)
+        max_px = metres_to_px(GRIPPER_MAX_OPENING_M, obs) * scale_of(M)
         pairs = decode(out, STRIDE, max_px, self.decode_cfg)
         Minv = invert(M)
         p1, p2 = apply_points(Minv, pairs.p1), apply_points(Minv, pairs.p2)

@@ -12,7 +12,7 @@ import torch
 from bench.errors import BenchError
 from bench.grasp import Rectangle
 from bench.policy import PolicyInput
-from policies.common import metres_to_px
+from policies.common import GRIPPER_MAX_OPENING_M, metres_to_px
 from policies.rectangle.maps import RectDecodeConfig, decode_rect_maps
 from policies.rectangle.nets import MAP_NAMES, RectNetConfig, build_rectnet
 from policies.rectangle.train import transform_rect
@@ -24,7 +24,7 @@ JAW_M = 0.02  # the benchmark's default jaw, for the Rectangle's jaw size
 
 class RectMapPolicy:
     """Options: weights (a `bench train` folder; default: the shipped ones), threshold,
-    min_distance_px, threads."""
+    min_distance_px, threads. Grasps wider than the gripper's 10 cm stroke are dropped."""
 
     shipped: Path = Path()
     name = "rectangle"
@@ -65,7 +65,9 @@ class RectMapPolicy:
         rects = decode_rect_maps(maps["quality"], maps["cos2"], maps["sin2"], maps["width"], 1.0, self.decode_cfg)
         Minv = invert(M)
         jaw = metres_to_px(JAW_M, obs)
-        grasps = [replace(transform_rect(r, Minv), jaw=jaw) for r in rects]
+        # As DD-Net's and Dex-Net's decoders do: a grasp wider than the stroke is no grasp.
+        max_px = metres_to_px(GRIPPER_MAX_OPENING_M, obs)
+        grasps = [g for g in (replace(transform_rect(r, Minv), jaw=jaw) for r in rects) if g.opening <= max_px]
         self.last_timing = {"network_s": t1 - t0, "grouping_s": time.perf_counter() - t1}
         return grasps
 
