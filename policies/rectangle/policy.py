@@ -12,7 +12,7 @@ import torch
 from bench.errors import BenchError
 from bench.grasp import Rectangle
 from bench.policy import PolicyInput
-from policies.common import GRIPPER_MAX_OPENING_M, metres_to_px
+from policies.common import metres_to_px
 from policies.rectangle.maps import RectDecodeConfig, decode_rect_maps
 from policies.rectangle.nets import MAP_NAMES, RectNetConfig, build_rectnet
 from policies.rectangle.train import transform_rect
@@ -24,12 +24,18 @@ JAW_M = 0.02  # the benchmark's default jaw, for the Rectangle's jaw size
 
 class RectMapPolicy:
     """Options: weights (a `bench train` folder; default: the shipped ones), threshold,
-    min_distance_px, threads. Grasps wider than the gripper's 10 cm stroke are dropped."""
+    min_distance_px, threads, max_opening_m (drop grasps wider than this; 0, the default,
+    keeps them all as the published decoders do: the harness sets wider grasps' fingers to the
+    stroke. Dropping them at the 10 cm stroke, as DD-Net's decoder does, was tried and lowered
+    GG-CNN's YCB success from 49.3% to 41.7%: its width map runs ~1.2x wide, so the filter
+    throws away grasps that fit.)"""
 
     shipped: Path = Path()
     name = "rectangle"
 
-    def __init__(self, weights: str = "", threshold: float = -1.0, min_distance_px: int = -1, threads: int = 0) -> None:
+    def __init__(self, weights: str = "", threshold: float = -1.0, min_distance_px: int = -1, threads: int = 0,
+                 max_opening_m: float = 0.0) -> None:
+        self.max_opening_m = max_opening_m
         folder = weights_folder(weights, self.shipped, self.name)
         config = read_config(folder)
         try:
@@ -65,9 +71,10 @@ class RectMapPolicy:
         rects = decode_rect_maps(maps["quality"], maps["cos2"], maps["sin2"], maps["width"], 1.0, self.decode_cfg)
         Minv = invert(M)
         jaw = metres_to_px(JAW_M, obs)
-        # As DD-Net's and Dex-Net's decoders do: a grasp wider than the stroke is no grasp.
-        max_px = metres_to_px(GRIPPER_MAX_OPENING_M, obs)
-        grasps = [g for g in (replace(transform_rect(r, Minv), jaw=jaw) for r in rects) if g.opening <= max_px]
+        grasps = [replace(transform_rect(r, Minv), jaw=jaw) for r in rects]
+        if self.max_opening_m > 0:  # off by default: see the class docstring
+            max_px = metres_to_px(self.max_opening_m, obs)
+            grasps = [g for g in grasps if g.opening <= max_px]
         self.last_timing = {"network_s": t1 - t0, "grouping_s": time.perf_counter() - t1}
         return grasps
 
