@@ -112,11 +112,11 @@ sensitivity: setup
 perf-plan: setup
 	$(BIN)/python -m bench.plan_latency --policy $(POLICY) --observations 200 --threads 2
 
-# The CI gate (`.ci/run`): every shipped policy on a small fixed subset (the first 8 YCB objects
+# The CI gate (`.ci/run`): every shipped policy on a small fixed subset (the first 20 YCB objects
 # x 2 poses, seed 0, UR5), gated against results/baselines/ci/P.json. `make ci-baselines`
 # re-makes those files after a deliberate change (commit them with the change).
 SHIPPED := centroid random ddnet dexnet dexnet-analytic ggcnn grconvnet
-CI_RUN := --objects ycb --limit 8 --poses 2 --seed 0 --robot ur5
+CI_RUN := --objects ycb --limit 20 --poses 2 --seed 0 --robot ur5
 ci-baselines: setup
 	for p in $(SHIPPED); do rm -rf results/ci/$$p; \
 	  $(BIN)/bench run --policy $$p $(CI_RUN) --out results/ci/$$p || exit 1; \

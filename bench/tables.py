@@ -12,6 +12,7 @@ baseline on the same scenes (`bench compare`'s exact McNemar test). A missing fi
 from __future__ import annotations
 
 import argparse
+import statistics
 import json
 from pathlib import Path
 
@@ -98,10 +99,35 @@ def _mean_replans(folder: Path) -> str:
     return f"{sum(counts) / max(1, len(counts)):.1f}"
 
 
+def _lost_opening_ratio(closed: Path, open_: Path) -> str:
+    """On the scenes open loop solves and closed loop fails: the median of the executed
+    opening (metres) closed over open, by failure reason, e.g. "collision 17: 0.75"."""
+    def rows(folder: Path) -> dict:
+        path = folder / "trials.jsonl"
+        if not path.is_file():
+            return {}
+        out = {}
+        for line in path.read_text().splitlines():
+            t = json.loads(line)
+            if "skipped" not in t:
+                out[(t["object"], t["pose"])] = t
+        return out
+    a, b = rows(closed), rows(open_)
+    ratios: dict[str, list[float]] = {}
+    for key, t in a.items():
+        o = b.get(key)
+        if o and o["success"] and not t["success"] and t.get("world_grasp") and o.get("world_grasp"):
+            ratios.setdefault(t["reason"], []).append(t["world_grasp"]["opening_m"] / o["world_grasp"]["opening_m"])
+    if not ratios:
+        return "-"
+    return ", ".join(f"{r} {len(v)}: {statistics.median(v):.2f}" for r, v in sorted(ratios.items(), key=lambda x: -len(x[1])))
+
+
 def closed_loop_table(root: Path, policy: str = "ggcnn") -> str:
     """Open vs closed loop, with and without the push, from `{policy}-loop_{nudge}_{hz}hz`."""
     rows = ["| nudge | open loop (0 Hz) | closed loop (10 Hz) | replans per trial (10 Hz) | p, closed vs open "
-            "(closed-only:open-only) |", "|---|---|---|---|---|"]
+            "(closed-only:open-only) | scenes lost by closing the loop: opening closed/open (median) |",
+            "|---|---|---|---|---|---|"]
     for nudge in ("none", "push"):
         open_, closed = (root / f"{policy}-loop_{nudge}_{hz}hz" for hz in (0, 10))
         try:
@@ -110,7 +136,7 @@ def closed_loop_table(root: Path, policy: str = "ggcnn") -> str:
         except BenchError:
             p_value = "-"
         rows.append(f"| {nudge} | {_rate(_summary(open_))} | {_rate(_summary(closed))} | {_mean_replans(closed)} "
-                    f"| {p_value} |")
+                    f"| {p_value} | {_lost_opening_ratio(closed, open_)} |")
     return "\n".join(rows) + "\n"
 
 

@@ -49,6 +49,7 @@ def opening_agreement(weights: Path, data: Path, split: str = "val") -> dict:
         correct += rect_correct(top, im.rects, match_jaw=True)
     return {"images": len(images), "decoded": len(predicted), "rect_correct": correct,
             "opening_correlation": float(np.corrcoef(predicted, labelled)[0, 1]) if len(predicted) > 1 else float("nan"),
+            "median_opening_ratio": float(np.median(np.array(predicted) / np.array(labelled))),
             "decoded_opening_px_p10_50_90": np.percentile(predicted, [10, 50, 90]).round(1).tolist(),
             "labelled_opening_px_p10_50_90": np.percentile(labelled, [10, 50, 90]).round(1).tolist()}
 
@@ -63,7 +64,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     r = opening_agreement(Path(args.weights), Path(args.data), args.split)
     print(f"{args.weights} on {args.split}: rectangle metric {r['rect_correct']}/{r['images']}; opening correlation "
-          f"{r['opening_correlation']:.2f}; decoded openings (p10/50/90) {r['decoded_opening_px_p10_50_90']} px, "
+          f"{r['opening_correlation']:.2f}; median decoded/labelled {r['median_opening_ratio']:.2f}; decoded openings (p10/50/90) {r['decoded_opening_px_p10_50_90']} px, "
           f"labelled {r['labelled_opening_px_p10_50_90']} px")
 
 
