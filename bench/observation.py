@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -70,11 +69,6 @@ def observe_from(model: mujoco.MjModel, data: mujoco.MjData, cfg: SceneConfig, c
         mujoco.mj_camlight(model, data)
     mask = np.isin(geom_ids, object_geom_ids(model))
     return Observation(rgb=rgb, depth=depth, mask=mask, K=cfg.camera.K, cam_pose=cam_pose.copy(), meta=meta or {})
-
-
-def file_safe(object_id: str) -> str:
-    """Ids may hold slashes (paths in a folder set): make them one file-name component."""
-    return re.sub(r"[^A-Za-z0-9._-]", "_", object_id.replace("/", "__"))
 
 
 def write_observation(obs: Observation, out_dir: Path, prefix: str, extra: dict, xml: str | None = None) -> list[Path]:

@@ -10,12 +10,28 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from collections import Counter
 from pathlib import Path
 
 from bench.errors import BenchError
 from bench.provenance import objects_hash
 from bench.stats import wilson_interval
+
+# A run folder's per-trial outputs (bench run writes them, bench report reads them).
+OBSERVATIONS_DIR = "observations"  # <stem>.jpg: what the policy saw
+VIDEOS_DIR = "videos"  # <stem>.mp4: with --video
+
+
+def file_safe(object_id: str) -> str:
+    """Ids may hold slashes (paths in a folder set): make them one file-name component."""
+    return re.sub(r"[^A-Za-z0-9._-]", "_", object_id.replace("/", "__"))
+
+
+def trial_stem(object_id: str, pose: int) -> str:
+    """The file name (without extension) of one trial's outputs."""
+    return f"{file_safe(object_id)}_{int(pose)}"
+
 
 # field -> (type, meaning). Required in every summary; commands add their own extra fields
 # (bench run: robot, poses, seed, unsettled_scenes, timing_means_s; eval-rect: split, agreement).

@@ -18,13 +18,14 @@ from bench.errors import BenchError
 from bench.grasp import Grasp
 from bench.objects.asset import SimObject, build_object
 from bench.objects.sets import ObjectSpec, resolve_set
-from bench.observation import Observation, file_safe
+from bench.observation import Observation
 from bench.policy import PolicyInput, load_policy
 from bench.provenance import git_commit, object_hash, package_versions
-from bench.results import read_trials, summarize, write_summary, write_tables
+from bench.results import (OBSERVATIONS_DIR, VIDEOS_DIR, read_trials, summarize, trial_stem, write_summary,
+                           write_tables)
 from bench.scene import SceneConfig, UnsettledScene, build_scene_model, make_scene
 from bench.trial import FAILURE_REASONS, TrialConfig, TrialEnv, TrialResult
-from bench.video import VIDEO_MODES, VIDEOS_DIR, TrialVideo
+from bench.video import VIDEO_MODES, TrialVideo
 
 
 @dataclass(frozen=True)
@@ -109,9 +110,6 @@ def _identity(config: dict) -> dict:
     return {k: v for k, v in config.items() if k not in ("limit", "poses", "split")}
 
 
-OBSERVATIONS_DIR = "observations"
-
-
 def save_observation(obs: Observation, folder: Path, name: str) -> None:
     """The trial's observation as a JPEG (quality 90, ~20 KB at 320 px), for reports: they
     draw the executed grasp on it without the simulator. Output only; trials never read it."""
@@ -185,7 +183,7 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_ob
                     rejected[spec.id] = str(exc)
                     break
                 t_settle = time.perf_counter() - t0
-                name = f"{file_safe(spec.id)}_{k}"
+                name = trial_stem(spec.id, k)
 
                 def on_observation(o: Observation, name: str = name) -> None:
                     if obs_dir is not None:

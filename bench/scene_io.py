@@ -8,7 +8,8 @@ import mujoco
 
 from bench.objects.asset import build_object
 from bench.objects.sets import find_object, resolve_set
-from bench.observation import file_safe, observe, place_object, write_observation
+from bench.observation import observe, place_object, write_observation
+from bench.results import file_safe
 from bench.scene import SceneConfig, build_scene_model, make_scene
 
 

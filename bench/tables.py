@@ -16,7 +16,7 @@ import statistics
 import json
 from pathlib import Path
 
-from bench.compare import compare_runs
+from bench.compare import compare_runs, read_trials_lines
 from bench.errors import BenchError
 from bench.stats import wilson_interval
 
@@ -91,28 +91,21 @@ def pairs_table(root: Path) -> str:
     return "\n".join(rows) + "\n"
 
 
-def _mean_replans(folder: Path) -> str:
+def _trials(folder: Path) -> list[dict]:
     path = folder / "trials.jsonl"
-    if not path.is_file():
-        return "-"
-    counts = [json.loads(line).get("replans", 0) for line in path.read_text().splitlines() if line.strip()]
-    return f"{sum(counts) / max(1, len(counts)):.1f}"
+    return read_trials_lines(path) if path.is_file() else []
+
+
+def _mean_replans(folder: Path) -> str:
+    counts = [t.get("replans", 0) for t in _trials(folder)]
+    return f"{sum(counts) / len(counts):.1f}" if counts else "-"
 
 
 def _lost_opening_ratio(closed: Path, open_: Path) -> str:
     """On the scenes open loop solves and closed loop fails: the median of the executed
     opening (metres) closed over open, by failure reason, e.g. "collision 17: 0.75"."""
-    def rows(folder: Path) -> dict:
-        path = folder / "trials.jsonl"
-        if not path.is_file():
-            return {}
-        out = {}
-        for line in path.read_text().splitlines():
-            t = json.loads(line)
-            if "skipped" not in t:
-                out[(t["object"], t["pose"])] = t
-        return out
-    a, b = rows(closed), rows(open_)
+    a = {(t["object"], t["pose"]): t for t in _trials(closed)}
+    b = {(t["object"], t["pose"]): t for t in _trials(open_)}
     ratios: dict[str, list[float]] = {}
     for key, t in a.items():
         o = b.get(key)

@@ -14,7 +14,6 @@ from bench.render import shared_renderer
 from bench.scene import SIDE_CAMERA
 
 VIDEO_MODES = ("none", "failures", "all")
-VIDEOS_DIR = "videos"
 
 
 class TrialVideo:

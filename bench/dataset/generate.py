@@ -35,7 +35,7 @@ from bench.errors import BenchError
 from bench.grasp import Rectangle
 from bench.objects.asset import build_object
 from bench.objects.sets import ObjectSpec, resolve_set
-from bench.observation import file_safe
+from bench.results import file_safe
 from bench.provenance import git_commit, package_versions
 from bench.results import read_trials
 from bench.robot.gripper import JAW_SIZES

@@ -18,9 +18,9 @@ from itertools import combinations
 
 from bench.compare import compare_runs
 from bench.errors import BenchError
-from bench.observation import file_safe
 from bench.report.figures import crop_around, draw_grasp, failure_chart, jpeg, read_rgb
 from bench.report.load import RunFolder
+from bench.results import file_safe, summarize, trial_stem
 from bench.stats import wilson_interval
 
 THUMB_PX = 96
@@ -35,43 +35,38 @@ def _trial_key(t: dict) -> tuple:
 
 def _run_content(i: int, run: RunFolder, images: dict, with_trials: bool) -> dict:
     s = run.summary
-    n, k = len(run.trials), sum(bool(t["success"]) for t in run.trials)
+    counts = summarize(run.trials, {})  # summary.json's counts, for exactly the trials read here
+    k, n = counts["successes"], counts["trials"]
     lo, hi = wilson_interval(k, n)
-    failures: dict[str, int] = {}
-    for t in run.trials:
-        if not t["success"]:
-            failures[t["reason"]] = failures.get(t["reason"], 0) + 1
+    failures = dict(sorted(counts["failures"].items(), key=lambda x: (-x[1], x[0])))
     chart = f"run{i}_failures.png"
     images[chart] = {"mime": "image/png", "data": failure_chart(failures, f"failure reasons: {run.name}")}
-    per_object: dict[str, dict] = {}
+    thumbnails: dict[str, str] = {}  # object -> its first observation, as a thumbnail
     for t in sorted(run.trials, key=lambda t: (str(t["object"]), int(t["pose"]))):
-        row = per_object.setdefault(str(t["object"]), {"object": str(t["object"]), "successes": 0, "trials": 0,
-                                                      "thumbnail": None})
-        row["trials"] += 1
-        row["successes"] += bool(t["success"])
         obs = run.observation(t)
-        if row["thumbnail"] is None and obs is not None:
-            key = f"run{i}_thumb_{file_safe(row['object'])}.jpg"
+        if str(t["object"]) not in thumbnails and obs is not None:
+            key = f"run{i}_thumb_{file_safe(str(t['object']))}.jpg"
             images[key] = {"mime": "image/jpeg", "data": jpeg(crop_around(read_rgb(obs), None), THUMB_PX, 80)}
-            row["thumbnail"] = key
-    for row in per_object.values():
-        row["rate"] = row["successes"] / row["trials"]
+            thumbnails[str(t["object"])] = key
+    objects_table = [{"object": o, "successes": po["successes"], "trials": po["trials"],
+                      "rate": po["successes"] / po["trials"], "thumbnail": thumbnails.get(o)}
+                     for o, po in sorted(counts["per_object"].items())]
     trials = []
     for t in sorted(run.trials, key=_trial_key) if with_trials else []:
-        obs = run.observation(t)
+        obs, video = run.observation(t), run.video(t)
         key = None
         if obs is not None:
-            key = f"run{i}_trial_{file_safe(str(t['object']))}_{int(t['pose'])}.jpg"
+            key = f"run{i}_trial_{trial_stem(str(t['object']), t['pose'])}.jpg"
             drawn = draw_grasp(read_rgb(obs), t.get("image_grasp"), bool(t["success"]))
             images[key] = {"mime": "image/jpeg", "data": jpeg(crop_around(drawn, t.get("image_grasp")), TRIAL_PX, 80)}
         trials.append({"object": str(t["object"]), "pose": int(t["pose"]), "scene_seed": t.get("scene_seed"),
                        "success": bool(t["success"]), "reason": t.get("reason"), "detail": t.get("detail") or "",
-                       "image": key, "video": str(run.video(t).resolve()) if run.video(t) else None})
+                       "image": key, "video": str(video.resolve()) if video else None})
     return {"name": run.name, "folder": str(run.path), "policy": s.get("policy"), "objects": s.get("objects"),
             "robot": s.get("robot") or run.config.get("robot"), "seed": s.get("seed", run.config.get("seed")),
             "git_commit": s.get("git_commit"), "partial": run.partial, "successes": k, "trials": n,
-            "rate": k / n, "ci95": [lo, hi], "failures": dict(sorted(failures.items(), key=lambda x: (-x[1], x[0]))),
-            "failure_chart": chart, "objects_table": list(per_object.values()), "trials_list": trials}
+            "rate": k / n, "ci95": [lo, hi], "failures": failures,
+            "failure_chart": chart, "objects_table": objects_table, "trials_list": trials}
 
 
 def _comparison(runs: list[RunFolder], contents: list[dict]) -> dict | None:

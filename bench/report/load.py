@@ -8,11 +8,8 @@ from pathlib import Path
 
 from bench.compare import read_trials_lines
 from bench.errors import BenchError
-from bench.observation import file_safe
-from bench.results import read_json, summarize
+from bench.results import OBSERVATIONS_DIR, VIDEOS_DIR, read_json, summarize, trial_stem
 
-OBSERVATIONS_DIR = "observations"  # bench.runner writes <object>_<pose>.jpg there
-VIDEOS_DIR = "videos"  # and, with --video, <object>_<pose>.mp4 here
 
 
 @dataclass(frozen=True)
@@ -29,11 +26,11 @@ class RunFolder:
         return f"{self.summary.get('policy', '?')} on {self.summary.get('objects', '?')}, {robot}"
 
     def observation(self, trial: dict) -> Path | None:
-        path = self.path / OBSERVATIONS_DIR / f"{file_safe(str(trial['object']))}_{trial['pose']}.jpg"
+        path = self.path / OBSERVATIONS_DIR / f"{trial_stem(str(trial['object']), trial['pose'])}.jpg"
         return path if path.is_file() else None
 
     def video(self, trial: dict) -> Path | None:
-        path = self.path / VIDEOS_DIR / f"{file_safe(str(trial['object']))}_{trial['pose']}.mp4"
+        path = self.path / VIDEOS_DIR / f"{trial_stem(str(trial['object']), trial['pose'])}.mp4"
         return path if path.is_file() else None
 
 

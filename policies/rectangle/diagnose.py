@@ -16,33 +16,19 @@ import numpy as np
 import torch
 
 from bench.metrics.rect import rect_correct
-from policies.rectangle.maps import RectDecodeConfig, decode_rect_maps
-from policies.rectangle.nets import MAP_NAMES, RectNetConfig, build_rectnet
-from policies.rectangle.train import transform_rect
+from policies.rectangle.policy import RectMapPolicy
 from policies.training.data import load_images, read_splits
-from policies.training.views import invert, network_input, view_matrix
-from policies.training.weights import load_state, read_config
 
 
 def opening_agreement(weights: Path, data: Path, split: str = "val") -> dict:
-    cfg = read_config(weights)
-    model_cfg = RectNetConfig(**cfg["model"])
-    decode = RectDecodeConfig(**cfg.get("decode", {}))
-    model = build_rectnet(model_cfg)
-    load_state(weights, model)
-    model.eval()
+    policy = RectMapPolicy(weights=str(weights))  # the policy's own inference and decoding
     images = load_images(data, split, read_splits(data), show_progress=False)
     predicted, labelled, correct = [], [], 0
     for im in images:
-        M = view_matrix(im.depth.shape, model_cfg.input_size)
-        x = torch.from_numpy(network_input(im.rgb, im.depth, M, model_cfg.input_size, model_cfg.input_mode))[None]
-        with torch.inference_mode():
-            out = model(x)
-        maps = {k: out[k][0, 0].numpy() for k in MAP_NAMES}
-        rects = decode_rect_maps(maps["quality"], maps["cos2"], maps["sin2"], maps["width"], 1.0, decode)
+        rects = policy.image_rects(im.rgb, im.depth)
         if not rects or not im.rects:
             continue
-        top = transform_rect(rects[0], invert(M))
+        top = rects[0]
         nearest = min(im.rects, key=lambda g: np.hypot(g.x - top.x, g.y - top.y))
         predicted.append(top.opening)
         labelled.append(nearest.opening)

@@ -59,23 +59,27 @@ class RectMapPolicy:
     def describe(self) -> dict:
         return weights_info(self.folder)
 
-    def plan(self, obs: PolicyInput) -> list[Rectangle]:
+    def image_rects(self, rgb, depth) -> list[Rectangle]:
+        """The decoded grasps in image pixels, best first (jaw: the decoder's unit jaw)."""
         t0 = time.perf_counter()
         size = self.model_cfg.input_size
-        M = view_matrix(obs.depth.shape, size)
-        x = torch.from_numpy(network_input(obs.rgb, obs.depth, M, size, self.model_cfg.input_mode))[None]
+        M = view_matrix(depth.shape, size)
+        x = torch.from_numpy(network_input(rgb, depth, M, size, self.model_cfg.input_mode))[None]
         with torch.inference_mode():
             out = self.model(x)
         t1 = time.perf_counter()
         maps = {k: out[k][0, 0].numpy() for k in MAP_NAMES}
         rects = decode_rect_maps(maps["quality"], maps["cos2"], maps["sin2"], maps["width"], 1.0, self.decode_cfg)
         Minv = invert(M)
+        self.last_timing = {"network_s": t1 - t0, "grouping_s": time.perf_counter() - t1}
+        return [transform_rect(r, Minv) for r in rects]
+
+    def plan(self, obs: PolicyInput) -> list[Rectangle]:
         jaw = metres_to_px(JAW_M, obs)
-        grasps = [replace(transform_rect(r, Minv), jaw=jaw) for r in rects]
+        grasps = [replace(r, jaw=jaw) for r in self.image_rects(obs.rgb, obs.depth)]
         if self.max_opening_m > 0:  # off by default: see the class docstring
             max_px = metres_to_px(self.max_opening_m, obs)
             grasps = [g for g in grasps if g.opening <= max_px]
-        self.last_timing = {"network_s": t1 - t0, "grouping_s": time.perf_counter() - t1}
         return grasps
 
 
