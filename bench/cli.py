@@ -63,7 +63,7 @@ def _assets(args: argparse.Namespace) -> int:
     specs = resolve_set(args.objects)
     if args.limit:
         specs = specs[: args.limit]
-    results = ship_decompositions(specs, workers=args.workers)
+    results = ship_decompositions(specs, execution=execution_config(args))
     print(json.dumps(results, indent=1))
     return 0
 
@@ -91,9 +91,11 @@ def _run(args: argparse.Namespace) -> int:
 
     cfg = RunConfig(policy=args.policy, policy_options=parse_policy_options(args.policy_opt), objects=args.objects,
                     split=args.split or None, units=args.units, poses=args.poses, seed=args.seed,
-                    robot=args.robot, limit=args.limit, allow_mask=args.allow_mask, scene=scene_config(args), trial=trial)
+                    robot=args.robot, limit=args.limit, allow_mask=args.allow_mask,
+                    plan_time_limit_s=args.plan_time_limit, scene=scene_config(args), trial=trial)
     out = Path(args.out or f"results/{args.policy.replace(':', '_').replace('.', '_')}_{args.objects.strip('/').replace('/', '_')}_{args.robot}")
-    summary = run_benchmark(cfg, out, save_observations=args.observations, video=args.video)
+    summary = run_benchmark(cfg, out, save_observations=args.observations, video=args.video,
+                            execution=execution_config(args))
     print((out / "per_object.md").read_text())
     lo, hi = summary["ci95"]
     print(f"{summary['policy']}: {summary['successes']}/{summary['trials']} = {100 * summary['success_rate']:.1f}% "
@@ -110,7 +112,7 @@ def _dataset(args: argparse.Namespace) -> int:
     cfg = DatasetConfig(objects=args.objects, units=args.units, scenes_per_object=args.scenes_per_object,
                         seed=args.seed, limit=args.limit, sampler=replace(base.sampler, candidates=args.candidates),
                         scene=scene_config(args))
-    result = generate(cfg, Path(args.out), workers=args.workers)
+    result = generate(cfg, Path(args.out), execution=execution_config(args))
     print(json.dumps({k: v for k, v in result.items() if k not in ("config", "versions")}, indent=1))
     return 0
 
@@ -218,6 +220,25 @@ def _add_units(p: argparse.ArgumentParser) -> None:
                         "8-90 cm, the default for folders; graspable: 8-30 cm); default: the folder's graspbench.toml")
 
 
+def _add_execution(p: argparse.ArgumentParser, workers_default: int | None = None) -> None:
+    p.add_argument("--workers", type=int, default=workers_default or os.cpu_count() or 1,
+                   help="worker processes (default: one per core); 0: in this process, unprotected. "
+                        "The files are the same for any number")
+    p.add_argument("--backend", default="local", choices=["local", "ray"],
+                   help="local processes, or Ray actors (pip install 'graspbench[ray]'; see README, Clusters)")
+    p.add_argument("--address", default=None, help="with --backend ray: a running Ray cluster (default: start one here)")
+    p.add_argument("--unit-time-limit", type=float, default=900.0, metavar="S",
+                   help="a worker with no result for this long (one trial, one image) is hung: it is replaced "
+                        "and the unit retried once, then recorded as crashed")
+
+
+def execution_config(args: argparse.Namespace):
+    from bench.execution import ExecConfig
+
+    return ExecConfig(workers=args.workers, backend=args.backend, address=args.address,
+                      unit_time_limit_s=args.unit_time_limit)
+
+
 def _add_policy_opt(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy-opt", action="append", default=[], metavar="KEY=VALUE",
                    help="a policy option (repeatable), e.g. weights=PATH or centre_matching=false; recorded in summary.json")
@@ -308,6 +329,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="save each trial's observation (JPEG, ~6 KB) in OUT/observations/ for `bench report`")
     p.add_argument("--video", default="none", choices=["none", "failures", "all"],
                    help="side-camera MP4s of failed (or all) trials in OUT/videos/, linked from `bench report`")
+    p.add_argument("--plan-time-limit", type=float, default=60.0, metavar="S",
+                   help="a plan that takes longer fails its trial with policy_error (0: none); recorded")
+    _add_execution(p)
     p = sub.add_parser("dataset", help=COMMANDS["dataset"][1])
     p.add_argument("--objects", default="random")
     _add_units(p)
@@ -315,7 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenes-per-object", type=int, default=2)
     p.add_argument("--out", required=True)
     p.add_argument("--limit", type=int, default=0, help="only the first N objects")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    _add_execution(p)
     p.add_argument("--candidates", type=int, default=100, help="grasp candidates per image")
     p.add_argument("--seed", type=int, default=0)
     p = sub.add_parser("eval-rect", help=COMMANDS["eval-rect"][1])
@@ -333,7 +357,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_physics(p, friction_default=None)
     p = sub.add_parser("assets", help=COMMANDS["assets"][1])
     p.add_argument("--objects", default="ycb")
-    p.add_argument("--workers", type=int, default=2)
+    _add_execution(p)
     p.add_argument("--limit", type=int, default=0)
     p = sub.add_parser("train", help=COMMANDS["train"][1])
     p.add_argument("policy", help="a trainable policy (ddnet)")
@@ -397,5 +421,5 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print("interrupted: what finished is saved; run the same command again to resume", file=sys.stderr)
         return 130

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from bench.dataset.generate import image_records
 from bench.datasets.jacquard import iter_jacquard, read_depth, read_grasps_txt, read_mask, read_rgb
 from bench.errors import BenchError
 from bench.grasp import as_rectangle
@@ -29,7 +30,7 @@ from bench.objects.asset import build_object
 from bench.objects.sets import find_object, resolve_set
 from bench.policy import PolicyInput, load_policy
 from bench.provenance import git_commit, package_versions
-from bench.results import read_trials, summarize, write_summary, write_tables
+from bench.results import summarize, write_summary, write_tables
 from bench.scene import SceneConfig, make_scene
 from bench.single_trial import nearest_jaw_size
 from bench.trial import TrialConfig, TrialEnv
@@ -65,7 +66,7 @@ def _selected(data: Path, cfg: RectEvalConfig) -> set[str] | None:
 
 
 def _generated_samples(data: Path, chosen: set[str] | None):
-    for rec in read_trials(data / "scenes.jsonl"):
+    for rec in image_records(data / "scenes.jsonl"):
         key = f"{rec['folder']}/{rec['image']}"
         if chosen is not None and key not in chosen:
             continue

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -12,9 +13,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from tqdm import tqdm
 
 from bench.errors import BenchError
+from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
+from bench.execution.limits import TimeLimitExceeded, time_limit
 from bench.grasp import Grasp
 from bench.objects.asset import SimObject, build_object
 from bench.objects.sets import ObjectSpec, resolve_set
@@ -40,6 +42,9 @@ class RunConfig:
     robot: str = "ur5"
     limit: int = 0
     allow_mask: bool = True  # Jacquard ships masks; recorded with every result
+    # A plan that takes longer fails that trial with policy_error (wall clock, so it depends
+    # on the machine; far above any shipped policy's ~0.1 s). 0: no limit.
+    plan_time_limit_s: float = 60.0
     scene: SceneConfig = field(default_factory=SceneConfig)
     trial: TrialConfig = field(default_factory=TrialConfig)
 
@@ -56,8 +61,10 @@ def policy_input(obs, allow_mask: bool) -> PolicyInput:
 
 
 def run_one(env: TrialEnv, scene, policy, seed: int, allow_mask: bool,
-            on_observation: Callable[[Observation], None] | None = None) -> TrialResult:
-    """Observe, plan and execute one trial; the policy's failures are recorded, not raised."""
+            on_observation: Callable[[Observation], None] | None = None,
+            plan_time_limit_s: float = 0.0) -> TrialResult:
+    """Observe, plan and execute one trial; the policy's failures (an exception, or a plan
+    over `plan_time_limit_s`) are recorded, not raised."""
     t0 = time.perf_counter()
     env.reset(scene)
     obs = env.observe()
@@ -68,7 +75,11 @@ def run_one(env: TrialEnv, scene, policy, seed: int, allow_mask: bool,
     try:
         if hasattr(policy, "reset"):
             policy.reset(seed)
-        grasps: list[Grasp] = list(policy.plan(policy_input(obs, allow_mask)))
+        with time_limit(plan_time_limit_s):
+            grasps: list[Grasp] = list(policy.plan(policy_input(obs, allow_mask)))
+    except TimeLimitExceeded:
+        return TrialResult(False, "policy_error", detail=f"planning took over the {plan_time_limit_s:g} s limit",
+                           timings={"render": t_render, "plan": time.perf_counter() - t1})
     except Exception as exc:  # a user's policy may raise anything
         return TrialResult(False, "policy_error", detail=f"{type(exc).__name__}: {exc}",
                            timings={"render": t_render, "plan": time.perf_counter() - t1})
@@ -111,110 +122,178 @@ def _identity(config: dict) -> dict:
 
 
 def save_observation(obs: Observation, folder: Path, name: str) -> None:
-    """The trial's observation as a JPEG (quality 90, ~20 KB at 320 px), for reports: they
-    draw the executed grasp on it without the simulator. Output only; trials never read it."""
+    """The trial's observation as a JPEG (quality 90, ~6 KB at 320 px), for reports: they
+    draw the executed grasp on it without the simulator. Output only; trials never read it.
+    Written under a temporary name, so a killed worker never leaves half a file."""
     folder.mkdir(exist_ok=True)
-    cv2.imwrite(str(folder / f"{name}.jpg"), cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
+    tmp = folder / f"{name}.tmp.jpg"
+    cv2.imwrite(str(tmp), cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
+    os.replace(tmp, folder / f"{name}.jpg")
 
 
-def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_observations: bool = True,
-                  video: str = "none") -> dict:
-    """Run (or resume) a benchmark into `out`; returns the summary. With save_observations,
-    each trial's observation goes to out/observations/<object>_<pose>.jpg; with video
-    "failures" or "all", a side-camera MP4 of those trials to out/videos/<object>_<pose>.mp4.
-    Neither changes a trial (they only render), so neither is part of the run's config."""
-    if video not in VIDEO_MODES:
-        raise BenchError(f"--video must be one of {', '.join(VIDEO_MODES)}, got {video!r}")
-    recorder = TrialVideo() if video != "none" else None
-    if cfg.trial.robot != cfg.robot:
-        cfg = replace(cfg, trial=replace(cfg.trial, robot=cfg.robot))
+def single_thread_torch() -> None:
+    """One torch thread per worker: the workers are the parallelism, and a network's sums
+    then come out bit for bit the same in every worker (the thread count changes them)."""
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
+
+
+@dataclass
+class _ObjectTrials:
+    """A worker's models for one object, reused across its poses."""
+    obj: SimObject | None = None
+    asset: str = ""
+    scene_model: object = None
+    env: TrialEnv | None = None
+    rejected: str = ""
+
+
+@dataclass
+class TrialJob:
+    """`bench run`'s work for bench.execution: a task per object, a unit per pose."""
+    cfg: RunConfig
+    out: Path
+    save_observations: bool = True
+    video: str = "none"
+
+    @property
+    def name(self) -> str:
+        return f"{self.cfg.policy} on {self.cfg.objects}"
+
+    def __getstate__(self) -> dict:  # what a worker is sent: the config, not the loaded policy
+        return {k: v for k, v in self.__dict__.items() if not k.startswith("_")}
+
+    def setup(self) -> None:
+        self._policy = load_policy(self.cfg.policy, self.cfg.policy_options)
+        single_thread_torch()  # after loading: a policy may set its own thread count
+        self._recorder = TrialVideo() if self.video != "none" else None
+
+    def open(self, task: Task) -> _ObjectTrials:
+        spec: ObjectSpec = task.payload
+        try:
+            obj = build_object(spec)
+            _, scene_model = build_scene_model(obj, self.cfg.scene)
+            env = TrialEnv(obj, self.cfg.scene, self.cfg.trial, alone_model=scene_model)
+        except BenchError as exc:
+            return _ObjectTrials(rejected=str(getattr(exc, "problem", exc)))
+        env.on_step = self._recorder
+        return _ObjectTrials(obj, object_hash(obj), scene_model, env)
+
+    def _skip(self, spec: ObjectSpec, pose: int, why: str, detail: str) -> UnitResult:
+        seed = scene_seed(self.cfg.seed, spec.id, pose)
+        return UnitResult({"object": spec.id, "pose": pose, "scene_seed": seed, "skipped": why, "detail": detail})
+
+    def run(self, ctx: _ObjectTrials, task: Task, pose: int) -> UnitResult:
+        spec, cfg = task.payload, self.cfg
+        if ctx.rejected:
+            res = self._skip(spec, pose, "rejected", ctx.rejected)
+            res.messages = [f"rejected {spec.id}: {ctx.rejected}"] if pose == task.units[0] else []
+            return res
+        seed = scene_seed(cfg.seed, spec.id, pose)
+        t0 = time.perf_counter()
+        try:
+            scene = make_scene(ctx.obj, seed, cfg.scene, ctx.scene_model)
+        except UnsettledScene as exc:  # reported and skipped: never observed in motion
+            return self._skip(spec, pose, "unsettled", str(exc))
+        except BenchError as exc:
+            return self._skip(spec, pose, "rejected", str(exc))
+        t_settle = time.perf_counter() - t0
+        name = trial_stem(spec.id, pose)
+        env, recorder = ctx.env, self._recorder
+        obs_dir = self.out / OBSERVATIONS_DIR if self.save_observations else None
+
+        def on_observation(o: Observation) -> None:
+            if obs_dir is not None:
+                save_observation(o, obs_dir, name)
+            if recorder is not None:
+                recorder.start(env)
+
+        result = run_one(env, scene, self._policy, seed, cfg.allow_mask, on_observation=on_observation,
+                         plan_time_limit_s=cfg.plan_time_limit_s)
+        if recorder is not None and (self.video == "all" or not result.success):
+            recorder.write(self.out / VIDEOS_DIR / f"{name}.mp4")
+        assert result.success or result.reason in FAILURE_REASONS
+        timings = {"settle": round(t_settle, 5), **result.timings}
+        result.timings = {}
+        record = trial_record(cfg, spec, pose, seed, scene, result, ctx.asset)
+        del record["timings"]  # not a function of the config: they go to timings.jsonl
+        return UnitResult(record, {"timings": timings})
+
+    def crashed(self, task: Task, pose: int, detail: str) -> UnitResult:
+        spec = task.payload
+        result = TrialResult(False, "crashed", detail=detail)
+        record = {"object": spec.id, "asset_hash": "", "pose": pose,
+                  "scene_seed": scene_seed(self.cfg.seed, spec.id, pose), "policy": self.cfg.policy,
+                  "robot": self.cfg.robot, "scene_settled": None, "drop_attempts": None, "object_pose": None,
+                  **result.to_dict()}
+        del record["timings"]
+        return UnitResult(record)
+
+
+def select_objects(cfg: RunConfig) -> list[ObjectSpec]:
     specs = resolve_set(cfg.objects, cfg.units)
     if cfg.split:
         specs = objects_of_split(specs, cfg.split)
-    if cfg.limit:
-        specs = specs[: cfg.limit]
-    policy = load_policy(cfg.policy, cfg.policy_options)
-    out.mkdir(parents=True, exist_ok=True)
+    return specs[: cfg.limit] if cfg.limit else specs
+
+
+def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_observations: bool = True,
+                  video: str = "none", execution: ExecConfig | None = None) -> dict:
+    """Run (or resume) a benchmark into `out`; returns the summary. With save_observations,
+    each trial's observation goes to out/observations/<object>_<pose>.jpg; with video
+    "failures" or "all", a side-camera MP4 of those trials to out/videos/<object>_<pose>.mp4.
+    Neither changes a trial (they only render), so neither is part of the run's config, and
+    nor is `execution` (workers, backend): the files are the same for any of them."""
+    if video not in VIDEO_MODES:
+        raise BenchError(f"--video must be one of {', '.join(VIDEO_MODES)}, got {video!r}")
+    execution = execution or ExecConfig()
+    if cfg.trial.robot != cfg.robot:
+        cfg = replace(cfg, trial=replace(cfg.trial, robot=cfg.robot))
+    specs = select_objects(cfg)
+    policy = load_policy(cfg.policy, cfg.policy_options)  # here too: a bad name or option fails at once
+    out = Path(out).resolve()
     config_doc = json.loads(json.dumps(asdict(cfg)))
-    trials_path = out / "trials.jsonl"
-    config_path = out / "config.json"
-    obs_dir = out / OBSERVATIONS_DIR if save_observations else None
-    done = read_trials(trials_path)
-    if done and config_path.is_file() and _identity(json.loads(config_path.read_text())) != _identity(config_doc):
-        raise BenchError(f"{out}: holds a run with another config; use a new --out")
-    config_path.write_text(json.dumps(config_doc, indent=2) + "\n")
-    # Resume: keep the complete lines, rewrite the file without a cut last line.
-    with trials_path.open("w") as fh:
-        for row in done:
-            fh.write(json.dumps(row) + "\n")
-    finished = {(r["object"], r["pose"]) for r in done}
-    rejected: dict[str, str] = {}
-    total = len(specs) * cfg.poses
-    bar = tqdm(total=total, initial=len(finished), desc=f"{cfg.policy} on {cfg.objects}", unit="trial",
-               file=sys.stderr, disable=not show_progress)
-    with trials_path.open("a") as fh:
-        for spec in specs:
-            todo = [k for k in range(cfg.poses) if (spec.id, k) not in finished]
-            if not todo:
-                continue
-            try:
-                obj: SimObject = build_object(spec)
-                asset = object_hash(obj)
-                _, scene_model = build_scene_model(obj, cfg.scene)
-                env = TrialEnv(obj, cfg.scene, cfg.trial)
-                env.on_step = recorder
-            except BenchError as exc:
-                rejected[spec.id] = str(getattr(exc, "problem", exc))
-                tqdm.write(f"rejected {spec.id}: {rejected[spec.id]}", file=sys.stderr)
-                bar.update(len(todo))
-                continue
-            for k in todo:
-                seed = scene_seed(cfg.seed, spec.id, k)
-                t0 = time.perf_counter()
-                try:
-                    scene = make_scene(obj, seed, cfg.scene, scene_model)
-                except UnsettledScene as exc:  # reported and skipped: never observed in motion
-                    fh.write(json.dumps({"object": spec.id, "pose": k, "scene_seed": seed, "skipped": "unsettled",
-                                         "detail": str(exc)}) + "\n")
-                    fh.flush()
-                    bar.update(1)
-                    continue
-                except BenchError as exc:
-                    rejected[spec.id] = str(exc)
-                    break
-                t_settle = time.perf_counter() - t0
-                name = trial_stem(spec.id, k)
-
-                def on_observation(o: Observation, name: str = name) -> None:
-                    if obs_dir is not None:
-                        save_observation(o, obs_dir, name)
-                    if recorder is not None:
-                        recorder.start(env)
-
-                result = run_one(env, scene, policy, seed, cfg.allow_mask, on_observation=on_observation)
-                if recorder is not None and (video == "all" or not result.success):
-                    recorder.write(out / VIDEOS_DIR / f"{name}.mp4")
-                result.timings = {"settle": round(t_settle, 5), **result.timings}
-                assert result.success or result.reason in FAILURE_REASONS
-                fh.write(json.dumps(trial_record(cfg, spec, k, seed, scene, result, asset)) + "\n")
-                fh.flush()
-                bar.update(1)
-    bar.close()
-    selected = {(s.id, k) for s in specs for k in range(cfg.poses)}
-    rows = [t for t in read_trials(trials_path) if (t["object"], t["pose"]) in selected]
+    folder = RunFolder(out, config_doc, _identity, records="trials.jsonl", extras="timings.jsonl")
+    finished = folder.open()
+    job = TrialJob(cfg, out, save_observations, video)
+    tasks = [Task(s.id, s, tuple(k for k in range(cfg.poses) if (s.id, k) not in finished)) for s in specs]
+    order = [(s.id, k) for s in specs for k in range(cfg.poses)]
+    bar = progress_bar(len(order), len(order) - sum(len(t.units) for t in tasks), job.name, "trial", show_progress)
+    t0 = time.perf_counter()
+    try:
+        stats = execute(job, tasks, execution, lambda task, unit, res: folder.append(res.record, res.extra), bar)
+    finally:
+        folder.close()
+        bar.close()
+    wall = time.perf_counter() - t0
+    rows = folder.finalize(order)
     trials = [t for t in rows if "skipped" not in t]
-    skipped = [{k: t[k] for k in ("object", "pose", "scene_seed", "detail")} for t in rows if "skipped" in t]
+    skipped = [{k: t[k] for k in ("object", "pose", "scene_seed", "detail")} for t in rows
+               if t.get("skipped") == "unsettled"]
+    rejected = {t["object"]: t["detail"] for t in rows if t.get("skipped") == "rejected"}
     header = {"metric_name": "Simulated grasp trials", "policy": cfg.policy, "policy_options": cfg.policy_options,
               "objects": cfg.objects,
               "robot": cfg.robot, "poses": cfg.poses, "seed": cfg.seed, "allow_mask": cfg.allow_mask,
               "config": config_doc, "versions": package_versions(), "git_commit": git_commit(),
-              "rejected": rejected, "unsettled_scenes": skipped, "timing_means_s": timing_means(trials)}
+              "rejected": dict(sorted(rejected.items())), "unsettled_scenes": skipped}
     if callable(getattr(policy, "describe", None)):
         header["policy_info"] = policy.describe()
     summary = summarize(trials, header)
     write_summary(summary, out)
     write_tables(summary, out)
+    write_timings(out, order, {"wall_s": round(wall, 2), "trials_run": stats.units, "retried": stats.retried,
+                               "crashed": stats.crashed, "replaced_workers": stats.replaced_workers,
+                               "execution": execution.describe()})
     return summary
+
+
+def write_timings(out: Path, order: list, this_run: dict) -> None:
+    """timings.json: mean seconds per stage over the run's trials (timings.jsonl) and how
+    this invocation ran. Kept apart from summary.json, which is a function of the config."""
+    rank = set(order)
+    rows = [r for r in read_trials(out / "timings.jsonl") if (r["object"], r["pose"]) in rank]
+    doc = {"timing_means_s": timing_means(rows), "this_run": this_run}
+    (out / "timings.json").write_text(json.dumps(doc, indent=2) + "\n")
 
 
 def timing_means(trials: list[dict]) -> dict[str, float]:

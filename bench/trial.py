@@ -47,8 +47,10 @@ from bench.robot.ur5 import UR5
 from bench.scene import (Scene, SceneConfig, add_object, apply_contact_settings, base_spec, build_scene_model,
                          object_geom_ids, object_qpos_adr, warnings_raised)
 
+# "crashed": the worker running the trial died or hung twice (bench.execution); the trial
+# counts as failed, as a crash of the policy's process or the simulator is not a success.
 FAILURE_REASONS = ("no_grasp", "unreachable", "collision", "empty", "slipped", "dropped", "missed_drop",
-                   "sim_error", "policy_error")
+                   "sim_error", "policy_error", "crashed")
 
 ROBOTS: dict[str, type] = {"ur5": UR5, "floating": FloatingGripper}
 # Where held objects are put down: the one farther from where the object lay is used, so
@@ -167,7 +169,10 @@ def smoothstep(s: float) -> float:
 class TrialEnv:
     """One object with one robot and gripper; the compiled model is reused across poses."""
 
-    def __init__(self, obj: SimObject, scene_cfg: SceneConfig, trial_cfg: TrialConfig) -> None:
+    def __init__(self, obj: SimObject, scene_cfg: SceneConfig, trial_cfg: TrialConfig,
+                 alone_model: mujoco.MjModel | None = None) -> None:
+        """`alone_model`: build_scene_model(obj, scene_cfg)'s model, when the caller has it
+        (one compile less per object)."""
         self.obj, self.scene_cfg, self.cfg = obj, scene_cfg, trial_cfg
         spec = base_spec(scene_cfg)
         add_object(spec, obj, scene_cfg.physics)
@@ -194,7 +199,7 @@ class TrialEnv:
         self._hull_points = np.concatenate(obj.hulls)
         # The same scene without the robot: what the object does on its own, so that a
         # collision is judged on what the robot did.
-        _, self._alone_model = build_scene_model(obj, scene_cfg)
+        self._alone_model = alone_model if alone_model is not None else build_scene_model(obj, scene_cfg)[1]
         self._alone = mujoco.MjData(self._alone_model)
         self._alone_body = mujoco.mj_name2id(self._alone_model, mujoco.mjtObj.mjOBJ_BODY, "object")
         self._alone_adr = object_qpos_adr(self._alone_model)

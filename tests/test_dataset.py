@@ -25,7 +25,7 @@ SMALL = DatasetConfig(objects="shapes", scenes_per_object=2, limit=3,
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
     out = tmp_path_factory.mktemp("ds")
-    generate(SMALL, out, workers=1, show_progress=False)
+    generate(SMALL, out, show_progress=False)
     return out
 
 
@@ -89,7 +89,7 @@ def test_object_wise_split_never_leaks():
 
 
 def _tree(root: Path) -> dict[str, bytes]:
-    skip = {"generation_stats.json", "dataset.json"}  # timings and the git commit
+    skip = {"generation_stats.json", "dataset.json", "timings.jsonl"}  # timings and the git commit
     return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file() and p.name not in skip}
 
 

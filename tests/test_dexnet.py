@@ -82,7 +82,7 @@ def test_shipped_scorer_ranks_held_out_positives_above_negatives(tmp_path) -> No
 
     cfg = DatasetConfig(objects="shapes", scenes_per_object=1, limit=7,
                         sampler=replace(DatasetConfig().sampler, candidates=24))
-    generate(cfg, tmp_path, workers=1, show_progress=False)
+    generate(cfg, tmp_path, show_progress=False)
     images = [TrainingImage("", s.object_id, s.rgb, s.depth, np.zeros((0, 2, 2)), np.zeros(0), [],
                             read_candidates(tmp_path / s.object_id / f"{s.image_id}_candidates.jsonl"))
               for s in iter_jacquard(tmp_path)]

@@ -14,7 +14,7 @@ from bench.runner import RunConfig, run_benchmark
 def _strip_timings(path):
     rows = [json.loads(line) for line in path.read_text().splitlines()]
     for r in rows:
-        r.pop("timings")
+        r.pop("timings", None)
     return rows
 
 

@@ -17,8 +17,6 @@ line is in scenes.jsonl, and a rerun redoes only what is missing.
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
-from concurrent.futures import ProcessPoolExecutor, as_completed
 import os
 import sys
 import time
@@ -27,11 +25,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from tqdm import tqdm
-
 from bench.dataset.sampler import SamplerConfig, sample_candidates
 from bench.dataset.splits import make_splits
 from bench.errors import BenchError
+from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
 from bench.grasp import Rectangle
 from bench.objects.asset import build_object
 from bench.objects.sets import ObjectSpec, resolve_set
@@ -79,14 +76,34 @@ def jaw_px(jaw_m: float, K: np.ndarray, depth: float) -> float:
     return round(jaw_m * K[0, 0] / depth, 2)
 
 
-def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path) -> dict:
+@dataclass
+class _ObjectLabelling:
+    """A worker's models for one object, shared by its images: one per jaw size."""
+    obj: object = None
+    scene_model: object = None
+    envs: dict = field(default_factory=dict)
+    rejected: str = ""
+
+
+def open_object(spec: ObjectSpec, cfg: DatasetConfig) -> _ObjectLabelling:
+    try:
+        obj = build_object(spec)
+        _, scene_model = build_scene_model(obj, cfg.scene)
+    except BenchError as exc:
+        return _ObjectLabelling(rejected=str(getattr(exc, "problem", exc)))
+    envs = {j: TrialEnv(obj, cfg.scene, replace(cfg.trial, gripper=replace(cfg.trial.gripper, jaw=j)),
+                        alone_model=scene_model) for j in cfg.jaw_sizes}
+    return _ObjectLabelling(obj, scene_model, envs)
+
+
+def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path, models: _ObjectLabelling | None = None) -> dict:
     """Render, sample, label and write one image; returns its scenes.jsonl record."""
-    obj = build_object(spec)
-    _, scene_model = build_scene_model(obj, cfg.scene)
+    models = models or open_object(spec, cfg)
+    if models.rejected:
+        raise BenchError(models.rejected)
+    obj, envs = models.obj, models.envs
     seed = scene_seed(cfg.seed, spec.id, k)
-    scene = make_scene(obj, seed, cfg.scene, scene_model)
-    envs = {j: TrialEnv(obj, cfg.scene, replace(cfg.trial, gripper=replace(cfg.trial.gripper, jaw=j)))
-            for j in cfg.jaw_sizes}
+    scene = make_scene(obj, seed, cfg.scene, models.scene_model)
     base_jaw = cfg.trial.gripper.jaw
     env = envs[min(envs, key=lambda j: abs(j - base_jaw))]
     env.reset(scene)
@@ -131,13 +148,38 @@ def _retry(env: TrialEnv, scene, obs, cand: Rectangle) -> bool:
     return env.execute([cand], obs).success
 
 
-def _task(args: tuple) -> tuple[dict | None, str | None, float]:
-    spec, k, cfg, out = args
-    t0 = time.perf_counter()
-    try:
-        return label_image(spec, k, cfg, out), None, time.perf_counter() - t0
-    except BenchError as exc:
-        return None, f"{spec.id}: {getattr(exc, 'problem', exc)}", time.perf_counter() - t0
+@dataclass
+class LabelJob:
+    """`bench dataset`'s work for bench.execution: a task per object, a unit per image."""
+    cfg: DatasetConfig
+    out: Path
+    name: str = "label"
+
+    def setup(self) -> None:
+        pass
+
+    def open(self, task: Task) -> _ObjectLabelling:
+        return open_object(task.payload, self.cfg)
+
+    def _skip(self, spec: ObjectSpec, k: int, why: str, detail: str) -> UnitResult:
+        return UnitResult({"object": spec.id, "pose": k, "scene_seed": scene_seed(self.cfg.seed, spec.id, k),
+                           "skipped": why, "detail": detail}, messages=[f"{why} {spec.id} {k}: {detail}"])
+
+    def run(self, ctx: _ObjectLabelling, task: Task, k: int) -> UnitResult:
+        t0 = time.perf_counter()
+        try:
+            record = label_image(task.payload, k, self.cfg, self.out, ctx)
+        except BenchError as exc:
+            return self._skip(task.payload, k, "rejected", str(getattr(exc, "problem", exc)))
+        return UnitResult(record, {"seconds": round(time.perf_counter() - t0, 3)})
+
+    def crashed(self, task: Task, k: int, detail: str) -> UnitResult:
+        return self._skip(task.payload, k, "crashed", detail)
+
+
+def image_records(path: Path) -> list[dict]:
+    """scenes.jsonl's labelled images (without the lines of rejected or crashed scenes)."""
+    return [r for r in read_trials(path) if "skipped" not in r]
 
 
 def _identity(config: dict) -> dict:
@@ -146,65 +188,56 @@ def _identity(config: dict) -> dict:
     return {k: v for k, v in config.items() if k not in ("limit", "scenes_per_object")}
 
 
-def generate(cfg: DatasetConfig, out: Path, workers: int = 1, show_progress: bool = True) -> dict:
+def _legacy_config(out: Path) -> dict | None:
+    meta = out / "dataset.json"  # folders made before config.json kept it only here
+    return json.loads(meta.read_text())["config"] if meta.is_file() else None
+
+
+def generate(cfg: DatasetConfig, out: Path, execution: ExecConfig | None = None, show_progress: bool = True) -> dict:
+    execution = execution or ExecConfig()
     specs = resolve_set(cfg.objects, cfg.units)
     if cfg.limit:
         specs = specs[: cfg.limit]
-    out.mkdir(parents=True, exist_ok=True)
+    out = Path(out).resolve()
     config_doc = json.loads(json.dumps(asdict(cfg)))
-    meta_path = out / "dataset.json"
-    if meta_path.is_file() and _identity(json.loads(meta_path.read_text())["config"]) != _identity(config_doc):
-        raise BenchError(f"{out}: holds a dataset made with another config; use a new --out")
-    for stale in out.rglob("*.tmp.*"):
+    folder = RunFolder(out, config_doc, _identity, records="scenes.jsonl", extras="timings.jsonl",
+                       legacy_config=_legacy_config)
+    for stale in out.rglob("*.tmp.*") if out.is_dir() else ():
         stale.unlink()  # half-written files of an interrupted run
-    scenes_path = out / "scenes.jsonl"
-    done = read_trials(scenes_path)
-    with scenes_path.open("w") as fh:
-        fh.writelines(json.dumps(r) + "\n" for r in done)
-    finished = {(r["object"], r["pose"]) for r in done}
-    todo = [(s, k, cfg, out) for s in specs for k in range(cfg.scenes_per_object) if (s.id, k) not in finished]
-    bar = tqdm(total=len(specs) * cfg.scenes_per_object, initial=len(finished), desc="label", unit="img",
-               file=sys.stderr, disable=not show_progress)
-    rejected: dict[str, str] = {}
+    finished = folder.open()
+    tasks = [Task(s.id, s, tuple(k for k in range(cfg.scenes_per_object) if (s.id, k) not in finished)) for s in specs]
+    order = sorted((s.id, k) for s in specs for k in range(cfg.scenes_per_object))  # scenes.jsonl's order
+    todo = sum(len(t.units) for t in tasks)
+    bar = progress_bar(len(order), len(order) - todo, "label", "img", show_progress)
     t0 = time.perf_counter()
     n_cand = 0
-    work_s = 0.0
-    with scenes_path.open("a") as fh:
-        if workers > 1:
-            # spawn: a forked child must not inherit the parent's GL context; an executor's
-            # workers (unlike a Pool's) may start CoACD's own child process
-            pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))
-            results = (f.result() for f in as_completed([pool.submit(_task, t) for t in todo]))
-        else:
-            pool, results = None, map(_task, todo)
-        try:
-            for record, error, seconds in results:
-                work_s += seconds
-                if error:
-                    rejected[error.split(":")[0]] = error
-                    tqdm.write(f"rejected {error}", file=sys.stderr)
-                else:
-                    fh.write(json.dumps(record) + "\n")
-                    fh.flush()
-                    n_cand += record["candidates"]
-                    bar.set_postfix(cand_per_min=f"{60 * n_cand / max(time.perf_counter() - t0, 1e-9):.0f}")
-                bar.update(1)
-        finally:
-            if pool is not None:
-                pool.shutdown(wait=False, cancel_futures=True)
-    bar.close()
+
+    def on_result(task: Task, unit, res: UnitResult) -> None:
+        nonlocal n_cand
+        folder.append(res.record, res.extra)
+        n_cand += res.record.get("candidates", 0)
+        bar.set_postfix_str(f"{60 * n_cand / max(time.perf_counter() - t0, 1e-9):.0f} candidates/min", refresh=False)
+
+    try:
+        stats = execute(LabelJob(cfg, out), tasks, execution, on_result, bar)
+    finally:
+        folder.close()
+        bar.close()
     wall = time.perf_counter() - t0
-    records = sorted(read_trials(scenes_path), key=lambda r: (r["object"], r["pose"]))
-    _write_atomic(scenes_path, lambda p: p.write_text("".join(json.dumps(r) + "\n" for r in records)))
+    rows = folder.finalize(order)
+    records = [r for r in rows if "skipped" not in r]
     splits = make_splits([(r["object"], f"{r['folder']}/{r['image']}") for r in records], cfg.seed)
     _write_atomic(out / "splits.json", lambda p: p.write_text(json.dumps(splits, indent=1) + "\n"))
+    skipped = {f"{r['object']} {r['pose']}": f"{r['skipped']}: {r['detail']}" for r in rows if "skipped" in r}
     meta = {"config": config_doc, "seed": cfg.seed, "versions": package_versions(), "git_commit": git_commit(),
             "images": len(records), "candidates": sum(r["candidates"] for r in records),
             "positives": sum(r["positives"] for r in records), "grasp_lines": sum(r["grasp_lines"] for r in records),
-            "rejected": rejected}
-    _write_atomic(meta_path, lambda p: p.write_text(json.dumps(meta, indent=1) + "\n"))
-    stats = {"this_run": {"images": len(todo), "candidates": n_cand, "wall_s": round(wall, 1), "workers": workers,
-                          "candidates_per_min": round(60 * n_cand / wall, 1) if wall > 0 else None,
-                          "candidates_per_min_per_core": round(60 * n_cand / work_s, 1) if work_s > 0 else None}}
-    (out / "generation_stats.json").write_text(json.dumps(stats, indent=1) + "\n")
-    return {**meta, **stats}
+            "rejected": skipped}
+    _write_atomic(out / "dataset.json", lambda p: p.write_text(json.dumps(meta, indent=1) + "\n"))
+    work_s = sum(r.get("seconds", 0.0) for r in read_trials(out / "timings.jsonl"))
+    stats_doc = {"this_run": {"images": todo, "candidates": n_cand, "wall_s": round(wall, 1),
+                              "execution": execution.describe(), "retried": stats.retried, "crashed": stats.crashed,
+                              "candidates_per_min": round(60 * n_cand / wall, 1) if wall > 0 else None},
+                 "all_images_work_s": round(work_s, 1)}
+    (out / "generation_stats.json").write_text(json.dumps(stats_doc, indent=1) + "\n")
+    return {**meta, **stats_doc}

@@ -18,6 +18,7 @@ from pathlib import Path
 from tempfile import TemporaryDirectory
 
 from bench.dataset.generate import DatasetConfig, generate
+from bench.execution import ExecConfig
 
 
 def measure(objects: str, limit: int, candidates: int) -> dict:
@@ -27,7 +28,7 @@ def measure(objects: str, limit: int, candidates: int) -> dict:
     for workers in sorted({1, os.cpu_count() or 1}):
         with TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
-            meta = generate(cfg, Path(tmp), workers=workers, show_progress=False)
+            meta = generate(cfg, Path(tmp), execution=ExecConfig(workers=workers), show_progress=False)
             wall = time.perf_counter() - t0
         out[f"workers_{workers}"] = {"images": meta["images"], "candidates": meta["candidates"],
                                      "positives": meta["positives"], "wall_s": round(wall, 1),

@@ -2,43 +2,65 @@
 
 from __future__ import annotations
 
-import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from tqdm import tqdm
-
 from bench.errors import MeshError
+from bench.execution import ExecConfig, Task, UnitResult, execute, progress_bar
 from bench.objects.asset import SHIPPED_DECOMPOSITIONS, prepare_mesh
 from bench.objects.decompose import DecompConfig, cache_key, run_coacd, save_hulls
 from bench.objects.normalize import NormalizeConfig
 from bench.objects.sets import ObjectSpec
 
 
-def _ship_one(spec: ObjectSpec, ncfg: NormalizeConfig, dcfg: DecompConfig, out: Path) -> tuple[str, str]:
+def ship_one(spec: ObjectSpec, ncfg: NormalizeConfig, dcfg: DecompConfig, out: Path) -> str:
     try:
         mesh, pieces, _, _ = prepare_mesh(spec, ncfg)
     except MeshError as exc:
-        return spec.id, f"rejected: {exc.problem}"
+        return f"rejected: {exc.problem}"
     if pieces:
-        return spec.id, "skipped: the file is made of convex pieces"
+        return "skipped: the file is made of convex pieces"
     target = out / f"{cache_key(mesh, dcfg)}.npz"
     if target.is_file():
-        return spec.id, "up to date"
+        return "up to date"
     dec = run_coacd(mesh, dcfg)
     save_hulls(target, dec)
-    return spec.id, f"{dec.method}, {len(dec.hulls)} hulls" + (f" ({dec.note})" if dec.note else "")
+    return f"{dec.method}, {len(dec.hulls)} hulls" + (f" ({dec.note})" if dec.note else "")
 
 
-def ship_decompositions(specs: list[ObjectSpec], workers: int = 2, out: Path = SHIPPED_DECOMPOSITIONS,
-                        ncfg: NormalizeConfig | None = None, dcfg: DecompConfig | None = None) -> dict[str, str]:
-    ncfg, dcfg = ncfg or NormalizeConfig(), dcfg or DecompConfig()
+@dataclass
+class ShipJob:
+    """`bench assets`' work for bench.execution: one task and one unit per object."""
+    out: Path
+    ncfg: NormalizeConfig = field(default_factory=NormalizeConfig)
+    dcfg: DecompConfig = field(default_factory=DecompConfig)
+    name: str = "decompose"
+
+    def setup(self) -> None:
+        pass
+
+    def open(self, task: Task) -> None:
+        return None
+
+    def run(self, ctx: None, task: Task, unit: int) -> UnitResult:
+        status = ship_one(task.payload, self.ncfg, self.dcfg, self.out)
+        return UnitResult({"object": task.key, "pose": unit, "status": status}, messages=[f"{task.key}: {status}"])
+
+    def crashed(self, task: Task, unit: int, detail: str) -> UnitResult:
+        return UnitResult({"object": task.key, "pose": unit, "status": f"crashed: {detail}"})
+
+
+def ship_decompositions(specs: list[ObjectSpec], execution: ExecConfig | None = None,
+                        out: Path = SHIPPED_DECOMPOSITIONS, ncfg: NormalizeConfig | None = None,
+                        dcfg: DecompConfig | None = None, show_progress: bool = True) -> dict[str, str]:
+    out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
+    job = ShipJob(out, ncfg or NormalizeConfig(), dcfg or DecompConfig())
     results: dict[str, str] = {}
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(_ship_one, s, ncfg, dcfg, out) for s in specs]
-        for fut in tqdm(as_completed(futures), total=len(futures), desc="decompose", file=sys.stderr):
-            oid, status = fut.result()
-            results[oid] = status
-            tqdm.write(f"{oid}: {status}", file=sys.stderr)
+    bar = progress_bar(len(specs), 0, job.name, "object", show_progress)
+    try:
+        execute(job, [Task(s.id, s, (0,)) for s in specs], execution or ExecConfig(workers=2),
+                lambda task, unit, res: results.__setitem__(task.key, res.record["status"]), bar)
+    finally:
+        bar.close()
     return dict(sorted(results.items()))

@@ -1,0 +1,308 @@
+"""Where units run: this process, local worker processes, or Ray actors.
+
+Every backend hands out Workers that take one unit at a time (`submit`) and report through
+`Backend.wait` as an Outcome: "ok" (a result), "error" (the unit raised; the worker lives
+on), "dead" (the worker is gone: crashed, killed, or could not be reached) or "fatal" (a
+worker could not even set up the job). The scheduler (bench.execution.executor) is the same
+for all of them.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import multiprocessing as mp
+import os
+import signal
+import traceback
+from collections.abc import Hashable
+from dataclasses import dataclass
+from multiprocessing.connection import Connection, wait as wait_ready
+from typing import Any
+
+from bench.execution.job import Job, Task, UnitResult
+
+
+@dataclass
+class Outcome:
+    kind: str  # "ok" | "error" | "dead" | "fatal"
+    detail: str = ""
+    result: UnitResult | None = None
+
+
+def _short_error(exc: BaseException) -> str:
+    frame = traceback.extract_tb(exc.__traceback__)[-1:] if exc.__traceback__ else []
+    where = f" ({os.path.basename(frame[0].filename)}:{frame[0].lineno})" if frame else ""
+    return f"{type(exc).__name__}: {exc}{where}"
+
+
+class WorkerCore:
+    """The worker's side: the job set up once, the current object's context kept across its units."""
+
+    def __init__(self, job: Job) -> None:
+        self.job = job
+        job.setup()
+        self._key: str | None = None
+        self._ctx: Any = None
+
+    def run(self, task: Task, unit: Hashable) -> Outcome:
+        try:
+            if task.key != self._key:
+                self._key, self._ctx = None, None
+                self._ctx = self.job.open(task)
+                self._key = task.key
+            return Outcome("ok", result=self.job.run(self._ctx, task, unit))
+        except Exception as exc:  # a bug or a user's code: the unit is retried, then recorded as crashed
+            self._key, self._ctx = None, None
+            return Outcome("error", _short_error(exc))
+
+
+class Worker:
+    def submit(self, task: Task, unit: Hashable) -> None:
+        raise NotImplementedError
+
+    def kill(self) -> None:
+        pass
+
+
+# --- in this process --------------------------------------------------------------------
+class _InProcessWorker(Worker):
+    def __init__(self, wid: int, core: WorkerCore) -> None:
+        self.wid, self.core = wid, core
+        self.outcome: Outcome | None = None
+
+    def submit(self, task: Task, unit: Hashable) -> None:
+        self.outcome = self.core.run(task, unit)
+
+
+class InProcessBackend:
+    """Units run in the caller's process, one at a time: no isolation, for tests and debugging."""
+
+    def __init__(self, job: Job, cfg: Any) -> None:
+        self.job = job
+        self._core: WorkerCore | None = None
+
+    def spawn(self, wid: int) -> Worker:
+        if self._core is None:
+            self._core = WorkerCore(self.job)
+        return _InProcessWorker(wid, self._core)
+
+    def wait(self, busy: list[Worker], timeout: float) -> list[tuple[int, Outcome]]:
+        out = []
+        for w in busy:
+            assert isinstance(w, _InProcessWorker) and w.outcome is not None
+            out.append((w.wid, w.outcome))
+            w.outcome = None
+        return out
+
+    def shutdown(self) -> None:
+        self._core = None
+
+
+# --- local worker processes -------------------------------------------------------------
+def _die_with_parent() -> None:
+    """Linux: the kernel kills this worker when the parent dies (kill -9 included)."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass  # elsewhere a worker notices on its next receive
+
+
+def _process_main(conn: Connection, job: Job) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    _die_with_parent()
+    try:
+        core = WorkerCore(job)
+    except Exception as exc:
+        conn.send(Outcome("fatal", _short_error(exc)))
+        return
+    conn.send(Outcome("ok"))  # ready
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
+        if msg is None:
+            return
+        try:
+            conn.send(core.run(*msg))
+        except (BrokenPipeError, OSError):
+            return
+
+
+class _ProcessWorker(Worker):
+    def __init__(self, wid: int, job: Job, ctx: mp.context.BaseContext) -> None:
+        self.wid = wid
+        self.conn, child = ctx.Pipe(duplex=True)
+        self.proc = ctx.Process(target=_process_main, args=(child, job), daemon=True, name=f"bench-worker-{wid}")
+        self.proc.start()
+        child.close()
+        self.ready = False
+
+    def submit(self, task: Task, unit: Hashable) -> None:
+        try:
+            self.conn.send((task, unit))
+        except (BrokenPipeError, OSError):
+            pass  # it died: wait() reports it
+
+    def kill(self) -> None:
+        if self.proc.is_alive():
+            self.proc.kill()
+        self.proc.join(5)
+
+    def death(self) -> str:
+        self.proc.join(5)
+        code = self.proc.exitcode
+        if code is not None and code < 0:
+            try:
+                return f"worker killed by {signal.Signals(-code).name}"
+            except ValueError:
+                return f"worker killed by signal {-code}"
+        return f"worker exited with code {code}"
+
+
+class LocalBackend:
+    """One process per worker (spawned: a forked child must not inherit the parent's GL
+    context), each with its own policy, models and GL context."""
+
+    def __init__(self, job: Job, cfg: Any) -> None:
+        self.job = job
+        self._ctx = mp.get_context("spawn")
+        self._workers: dict[int, _ProcessWorker] = {}
+
+    def spawn(self, wid: int) -> Worker:
+        old = self._workers.get(wid)
+        if old is not None:
+            old.kill()
+            old.conn.close()
+        w = _ProcessWorker(wid, self.job, self._ctx)
+        self._workers[wid] = w
+        return w
+
+    def wait(self, busy: list[Worker], timeout: float) -> list[tuple[int, Outcome]]:
+        procs = [w for w in busy if isinstance(w, _ProcessWorker)]
+        handles = {}
+        for w in procs:
+            handles[w.conn] = w
+            handles[w.proc.sentinel] = w
+        out: dict[int, Outcome] = {}
+        for ready in wait_ready(list(handles), timeout):
+            w = handles[ready]
+            if w.wid in out:
+                continue
+            outcome = self._receive(w)
+            if outcome is not None:
+                out[w.wid] = outcome
+        return list(out.items())
+
+    def _receive(self, w: _ProcessWorker) -> Outcome | None:
+        while True:
+            try:
+                if not w.conn.poll():
+                    if w.proc.is_alive():
+                        return None
+                    return Outcome("dead", w.death())
+                msg = w.conn.recv()
+            except (EOFError, OSError):
+                return Outcome("dead", w.death())
+            if not w.ready:  # the ready message (or a failed setup) comes first
+                w.ready = True
+                if msg.kind == "fatal":
+                    return msg
+                continue
+            return msg
+
+    def shutdown(self) -> None:
+        for w in self._workers.values():
+            try:
+                w.conn.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+        for w in self._workers.values():
+            w.proc.join(2)
+            w.kill()
+            w.conn.close()
+        self._workers.clear()
+
+
+# --- Ray ----------------------------------------------------------------------------------
+class _RayWorker(Worker):
+    def __init__(self, wid: int, actor: Any) -> None:
+        self.wid, self.actor = wid, actor
+        self.ref: Any = None
+
+    def submit(self, task: Task, unit: Hashable) -> None:
+        self.ref = self.actor.run.remote(task, unit)
+
+    def kill(self) -> None:
+        import ray
+
+        ray.kill(self.actor, no_restart=True)
+
+
+class RayBackend:
+    """Each worker is a Ray actor (its own process, policy, models and GL context), on this
+    machine by default or on the cluster at `cfg.address`."""
+
+    def __init__(self, job: Job, cfg: Any) -> None:
+        try:
+            import ray
+        except ImportError:
+            from bench.errors import BenchError
+            raise BenchError("--backend ray needs Ray: pip install 'graspbench[ray]'") from None
+        self.ray = ray
+        self.job = job
+        if not ray.is_initialized():
+            env = {k: os.environ[k] for k in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "GRASPBENCH_CACHE") if k in os.environ}
+            kwargs: dict[str, Any] = {"runtime_env": {"env_vars": env}, "log_to_driver": False,
+                                      "include_dashboard": False, "configure_logging": False}
+            if cfg.address:
+                kwargs["address"] = cfg.address
+            else:
+                kwargs["num_cpus"] = max(1, cfg.workers)
+            ray.init(**kwargs)
+            self._started = True
+        else:
+            self._started = False
+        self._actor_class = ray.remote(num_cpus=1, max_restarts=0)(_RayActor)
+        self._workers: dict[int, _RayWorker] = {}
+
+    def spawn(self, wid: int) -> Worker:
+        w = _RayWorker(wid, self._actor_class.remote(self.job))
+        self._workers[wid] = w
+        return w
+
+    def wait(self, busy: list[Worker], timeout: float) -> list[tuple[int, Outcome]]:
+        ray = self.ray
+        by_ref = {w.ref: w for w in busy if isinstance(w, _RayWorker)}
+        ready, _ = ray.wait(list(by_ref), num_returns=1, timeout=timeout)
+        out = []
+        for ref in ready:
+            w = by_ref[ref]
+            try:
+                out.append((w.wid, ray.get(ref)))
+            except ray.exceptions.RayActorError as exc:
+                out.append((w.wid, Outcome("dead", f"Ray actor died: {str(exc).splitlines()[0][:200]}")))
+            except ray.exceptions.RayError as exc:
+                out.append((w.wid, Outcome("dead", f"Ray: {type(exc).__name__}")))
+        return out
+
+    def shutdown(self) -> None:
+        for w in self._workers.values():
+            try:
+                self.ray.kill(w.actor, no_restart=True)
+            except Exception:  # already gone
+                pass
+        self._workers.clear()
+        if self._started:
+            self.ray.shutdown()
+
+
+class _RayActor:
+    def __init__(self, job: Job) -> None:
+        self.core = WorkerCore(job)
+
+    def run(self, task: Task, unit: Hashable) -> Outcome:
+        return self.core.run(task, unit)
+
+
+BACKENDS: dict[str, type] = {"inprocess": InProcessBackend, "local": LocalBackend, "ray": RayBackend}

@@ -1,0 +1,119 @@
+"""One resumable run folder for `bench run` and `bench dataset`.
+
+Layout: `config.json` (what every record depends on), a records file of JSON lines (one per
+unit: a trial, an image) and an optional side file (timings: they vary run to run, so they
+are kept out of the records). Only the parent process writes either file, one line at a
+time with a flush, so an interruption can cut at most the last line. Opening an existing
+folder checks that it was made with the same config, drops a cut last line, and returns
+the units already done; `finalize()` rewrites both files in the canonical unit order, so
+that the files are byte-identical whatever the number of workers or the order units
+finished in.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Hashable, Iterable
+from pathlib import Path
+from typing import IO
+
+from bench.errors import BenchError
+from bench.results import read_trials
+
+UnitKey = tuple[str, Hashable]
+
+
+def with_defaults(stored: dict, defaults: dict) -> dict:
+    """`stored` with the keys it lacks taken from `defaults` (recursively): a field added to
+    a config later, whose default reproduces what older runs did."""
+    out = dict(stored)
+    for k, v in defaults.items():
+        if k not in out:
+            out[k] = v
+        elif isinstance(v, dict) and isinstance(out[k], dict):
+            out[k] = with_defaults(out[k], v)
+    return out
+
+
+def unit_key(record: dict) -> UnitKey:
+    return record["object"], record["pose"]
+
+
+def write_lines_atomic(path: Path, rows: Iterable[dict]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w") as fh:
+        fh.writelines(json.dumps(r) + "\n" for r in rows)
+    os.replace(tmp, path)
+
+
+class RunFolder:
+    def __init__(self, out: Path, config_doc: dict, identity: Callable[[dict], dict], records: str,
+                 extras: str | None = None, legacy_config: Callable[[Path], dict | None] | None = None) -> None:
+        self.out, self.config_doc, self.identity = Path(out), config_doc, identity
+        self.records_path = self.out / records
+        self.extras_path = self.out / extras if extras else None
+        self._legacy_config = legacy_config  # where folders made before config.json keep their config
+        self._records: IO[str] | None = None
+        self._extras: IO[str] | None = None
+
+    @property
+    def config_path(self) -> Path:
+        return self.out / "config.json"
+
+    def stored_config(self) -> dict | None:
+        if self.config_path.is_file():
+            return json.loads(self.config_path.read_text())
+        return self._legacy_config(self.out) if self._legacy_config else None
+
+    def open(self) -> set[UnitKey]:
+        """Check the folder's identity, write config.json, rewrite the files without a cut
+        last line, and return the units already done."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        done = read_trials(self.records_path)
+        stored = self.stored_config()
+        if done and stored is not None and \
+                self.identity(with_defaults(stored, self.config_doc)) != self.identity(self.config_doc):
+            raise BenchError(f"{self.out}: holds a run made with another config; use a new --out")
+        self.config_path.write_text(json.dumps(self.config_doc, indent=2) + "\n")
+        write_lines_atomic(self.records_path, done)
+        keys = {unit_key(r) for r in done}
+        if self.extras_path is not None:
+            write_lines_atomic(self.extras_path, [r for r in read_trials(self.extras_path) if unit_key(r) in keys])
+            self._extras = self.extras_path.open("a")
+        self._records = self.records_path.open("a")
+        return keys
+
+    def append(self, record: dict, extra: dict | None = None) -> None:
+        assert self._records is not None, "open() the folder first"
+        # The side line first: a record is only done once its line is complete, and a unit
+        # whose record was cut is redone, so its side line is rewritten too.
+        if extra is not None and self._extras is not None:
+            self._extras.write(json.dumps({"object": record["object"], "pose": record["pose"], **extra}) + "\n")
+            self._extras.flush()
+        self._records.write(json.dumps(record) + "\n")
+        self._records.flush()
+
+    def close(self) -> None:
+        for fh in (self._records, self._extras):
+            if fh is not None:
+                fh.close()
+        self._records = self._extras = None
+
+    def finalize(self, order: list[UnitKey]) -> list[dict]:
+        """Rewrite the files in canonical order (the units of `order`, then any others the
+        folder holds from a larger run, by key); returns the records of `order`."""
+        self.close()
+        rank = {k: i for i, k in enumerate(order)}
+
+        def canonical(rows: list[dict]) -> list[dict]:
+            last = {unit_key(r): r for r in rows}  # a unit written twice keeps its last line
+            return sorted(last.values(), key=lambda r: (rank.get(unit_key(r), len(rank)), str(unit_key(r))))
+
+        rows = canonical(read_trials(self.records_path))
+        write_lines_atomic(self.records_path, rows)
+        if self.extras_path is not None:
+            keys = {unit_key(r) for r in rows}
+            write_lines_atomic(self.extras_path, [r for r in canonical(read_trials(self.extras_path))
+                                                  if unit_key(r) in keys])
+        return [r for r in rows if unit_key(r) in rank]

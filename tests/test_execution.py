@@ -1,0 +1,233 @@
+"""The shared executor: the same files for any number of workers and for Ray; crashed, hung
+and slow units; interrupted multi-worker runs."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute
+from bench.runner import RunConfig, run_benchmark
+
+RESULT_FILES = ("trials.jsonl", "summary.json", "per_object.md", "per_object.csv", "config.json")
+SMALL = RunConfig(policy="centroid", objects="shapes", poses=2, limit=3, robot="floating")
+
+# Policies that misbehave on the trial whose scene seed is `seed` (shapes, run seed 0).
+MISBEHAVING = '''
+import os, signal, time
+from pathlib import Path
+from policies.baselines import MaskCentroid
+
+class Bad(MaskCentroid):
+    def __init__(self, how: str = "segfault", seed: int = 0, marker: str = ""):
+        self.how, self.bad, self.marker, self.seed = how, seed, marker, None
+    def reset(self, seed):
+        self.seed = seed
+    def plan(self, obs):
+        if self.seed == self.bad and not (self.marker and Path(self.marker).exists()):
+            if self.marker:
+                Path(self.marker).touch()  # misbehave on the first try only
+            if self.how == "segfault":
+                os.kill(os.getpid(), signal.SIGSEGV)
+            if self.how == "hang":  # a hang no alarm can end (as in C code)
+                signal.signal(signal.SIGALRM, signal.SIG_IGN)
+                while True:
+                    time.sleep(1)
+            if self.how == "slow":
+                time.sleep(1.5)
+            if self.how == "raise":
+                raise RuntimeError("boom")
+        return super().plan(obs)
+'''
+
+
+def _files(out: Path, names=RESULT_FILES) -> dict[str, bytes]:
+    got = {n: (out / n).read_bytes() for n in names}
+    obs = out / "observations"
+    if obs.is_dir():
+        got.update({f"observations/{p.name}": p.read_bytes() for p in sorted(obs.iterdir())})
+    return got
+
+
+@pytest.fixture(scope="module")
+def in_process(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    run_benchmark(SMALL, out, show_progress=False)
+    return out
+
+
+def test_one_worker_two_workers_and_in_process_write_the_same_files(in_process, tmp_path):
+    for n in (1, 2):
+        run_benchmark(SMALL, tmp_path / f"w{n}", show_progress=False, execution=ExecConfig(workers=n))
+        assert _files(tmp_path / f"w{n}") == _files(in_process), f"{n} workers"
+    timings = json.loads((tmp_path / "w2" / "timings.json").read_text())
+    assert timings["this_run"]["execution"]["workers"] == 2 and timings["timing_means_s"]["settle"] > 0
+    lines = (tmp_path / "w2" / "timings.jsonl").read_text().splitlines()
+    assert len(lines) == 6 and all("timings" in json.loads(x) for x in lines)
+
+
+def test_ray_writes_the_same_files(in_process, tmp_path):
+    pytest.importorskip("ray")
+    run_benchmark(SMALL, tmp_path / "ray", show_progress=False, execution=ExecConfig(workers=2, backend="ray"))
+    assert _files(tmp_path / "ray") == _files(in_process)
+
+
+def _trials(out: Path) -> list[dict]:
+    return [json.loads(x) for x in (out / "trials.jsonl").read_text().splitlines()]
+
+
+@pytest.fixture()
+def bad_policy(tmp_path, monkeypatch):
+    (tmp_path / "bad_policy.py").write_text(MISBEHAVING)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]))
+    return "bad_policy:Bad"
+
+
+def _victim(in_process: Path) -> dict:
+    return _trials(in_process)[1]  # the first object's second pose
+
+
+def _run_bad(in_process, tmp_path, how: str, marker: bool, **exec_opts) -> tuple[list[dict], dict]:
+    victim = _victim(in_process)
+    opts = {"how": how, "seed": str(victim["scene_seed"])}
+    if marker:
+        opts["marker"] = str(tmp_path / "tried")
+    cfg = RunConfig(**{**SMALL.__dict__, "policy": "bad_policy:Bad", "policy_options": opts})
+    summary = run_benchmark(cfg, tmp_path / how, show_progress=False, execution=ExecConfig(workers=2, **exec_opts))
+    return _trials(tmp_path / how), summary
+
+
+def _same_outcomes(a: list[dict], b: list[dict]) -> bool:
+    return [(t["object"], t["pose"], t.get("success"), t.get("reason")) for t in a] == \
+        [(t["object"], t["pose"], t.get("success"), t.get("reason")) for t in b]
+
+
+def test_a_segfaulting_worker_is_replaced_and_its_trial_retried_once_then_crashed(in_process, tmp_path, bad_policy):
+    victim = _victim(in_process)
+    trials, summary = _run_bad(in_process, tmp_path, "segfault", marker=False)
+    crashed = [t for t in trials if t.get("reason") == "crashed"]
+    assert [(t["object"], t["pose"]) for t in crashed] == [(victim["object"], victim["pose"])]
+    assert "SIGSEGV" in crashed[0]["detail"] and summary["failures"]["crashed"] == 1
+    others = [t for t in trials if t is not crashed[0]]
+    assert _same_outcomes(others, [t for t in _trials(in_process) if t["scene_seed"] != victim["scene_seed"]])
+    this_run = json.loads((tmp_path / "segfault" / "timings.json").read_text())["this_run"]
+    assert this_run["retried"] == 1 and this_run["crashed"] == 1 and this_run["replaced_workers"] == 2
+
+
+def test_a_crash_on_the_first_try_only_leaves_no_trace(in_process, tmp_path, bad_policy):
+    trials, _ = _run_bad(in_process, tmp_path, "segfault", marker=True)
+    assert (tmp_path / "tried").exists()  # it did crash once
+    assert _same_outcomes(trials, _trials(in_process))
+
+
+def test_a_hung_worker_is_killed_and_replaced(in_process, tmp_path, bad_policy):
+    victim = _victim(in_process)
+    t0 = time.monotonic()
+    trials, _ = _run_bad(in_process, tmp_path, "hang", marker=False, unit_time_limit_s=4.0)
+    crashed = [t for t in trials if t.get("reason") == "crashed"]
+    assert [t["scene_seed"] for t in crashed] == [victim["scene_seed"]] and "hung" in crashed[0]["detail"]
+    assert len(trials) == 6 and time.monotonic() - t0 < 60
+
+
+def test_a_slow_plan_fails_its_trial_only(in_process, tmp_path, bad_policy):
+    victim = _victim(in_process)
+    cfg = RunConfig(**{**SMALL.__dict__, "policy": "bad_policy:Bad", "plan_time_limit_s": 0.5,
+                       "policy_options": {"how": "slow", "seed": str(victim["scene_seed"])}})
+    run_benchmark(cfg, tmp_path / "slow", show_progress=False)
+    trials = _trials(tmp_path / "slow")
+    slow = [t for t in trials if t["reason"] == "policy_error"]
+    assert [t["scene_seed"] for t in slow] == [victim["scene_seed"]] and "0.5 s limit" in slow[0]["detail"]
+    assert _same_outcomes([t for t in trials if t not in slow],
+                          [t for t in _trials(in_process) if t["scene_seed"] != victim["scene_seed"]])
+
+
+def _bench_run(out: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "bench", "run", "--policy", "centroid", "--objects", "shapes", "--poses", "2",
+            "--limit", "3", "--robot", "floating", "--out", str(out), *extra]
+
+
+def _wait_for_lines(path: Path, n: int, proc: subprocess.Popen, timeout: float = 180) -> None:
+    deadline = time.time() + timeout
+    while time.time() < deadline and proc.poll() is None:
+        if path.is_file() and len(path.read_text().splitlines()) >= n:
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"{path} never reached {n} lines")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
+def test_an_interrupted_multi_worker_run_resumes_to_the_same_files(in_process, tmp_path, sig):
+    out = tmp_path / "run"
+    cmd = _bench_run(out, "--workers", "2")
+    # its own process group, so that SIGINT reaches the workers too, as Ctrl-C in a terminal does
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    _wait_for_lines(out / "trials.jsonl", 2, proc)
+    os.killpg(proc.pid, sig) if sig == signal.SIGINT else os.kill(proc.pid, sig)
+    _, err = proc.communicate(timeout=60)
+    assert len((out / "trials.jsonl").read_text().splitlines()) < 6  # it really was interrupted
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130 and b"Traceback" not in err and b"resume" in err
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert _files(out) == _files(in_process)
+
+
+class _Squares:
+    """A tiny job: unit u of task k is k * 10 + u squared; task 'boom' raises on unit 1."""
+    name = "squares"
+
+    def setup(self) -> None:
+        self.opened: list[str] = []
+
+    def open(self, task: Task) -> str:
+        self.opened.append(task.key)
+        return task.key
+
+    def run(self, ctx: str, task: Task, unit: int) -> UnitResult:
+        if task.key == "boom" and unit == 1:
+            raise ValueError("unit 1 is bad")
+        return UnitResult({"object": task.key, "pose": unit, "value": (int(task.payload) * 10 + unit) ** 2})
+
+    def crashed(self, task: Task, unit: int, detail: str) -> UnitResult:
+        return UnitResult({"object": task.key, "pose": unit, "crashed": detail})
+
+
+def test_a_unit_that_raises_is_retried_once_then_recorded_and_each_object_is_opened_once(tmp_path):
+    job = _Squares()
+    tasks = [Task("a", 1, (0, 1, 2)), Task("boom", 2, (0, 1, 2)), Task("c", 3, (0, 1))]
+    got: list[dict] = []
+    stats = execute(job, tasks, ExecConfig(workers=0), lambda t, u, r: got.append(r.record))
+    assert stats.retried == 1 and stats.crashed == 1
+    assert {(r["object"], r["pose"]): r.get("value", r.get("crashed")) for r in got} == {
+        ("a", 0): 100, ("a", 1): 121, ("a", 2): 144, ("boom", 0): 400, ("boom", 1): "ValueError: unit 1 is bad "
+        f"({Path(__file__).name}:{_Squares.run.__code__.co_firstlineno + 2})", ("boom", 2): 484, ("c", 0): 900,
+        ("c", 1): 961}
+    # models are built once per object, plus once again after the unit that raised
+    assert job.opened == ["a", "boom", "boom", "boom", "c"]
+
+
+def test_the_run_folder_refuses_another_config_and_drops_a_cut_line(tmp_path):
+    ident = lambda c: {k: v for k, v in c.items() if k != "limit"}  # noqa: E731
+    folder = RunFolder(tmp_path, {"seed": 1, "limit": 2}, ident, records="r.jsonl")
+    assert folder.open() == set()
+    folder.append({"object": "b", "pose": 0})
+    folder.append({"object": "a", "pose": 1})
+    folder.close()
+    with (tmp_path / "r.jsonl").open("a") as fh:
+        fh.write('{"object": "a", "po')  # killed mid-line
+    again = RunFolder(tmp_path, {"seed": 1, "limit": 5}, ident, records="r.jsonl")
+    assert again.open() == {("b", 0), ("a", 1)}
+    assert again.finalize([("a", 0), ("a", 1), ("b", 0)]) == [{"object": "a", "pose": 1}, {"object": "b", "pose": 0}]
+    assert (tmp_path / "r.jsonl").read_text() == '{"object": "a", "pose": 1}\n{"object": "b", "pose": 0}\n'
+    from bench.errors import BenchError
+
+    with pytest.raises(BenchError, match="another config"):
+        RunFolder(tmp_path, {"seed": 2, "limit": 2}, ident, records="r.jsonl").open()
+    # a key added to the config later, at its default, is the same config
+    assert RunFolder(tmp_path, {"seed": 1, "limit": 2, "new": 0}, ident, records="r.jsonl").open()
