@@ -1,58 +1,248 @@
-"""`make perf`: what a trial, a render and a benchmark run cost on this machine.
+"""`make perf`: the harness against its physics limit, on this machine, in one run.
 
-    python -m bench.perf [--objects ycb] [--limit 10]
+    python -m bench.perf [--limit 20] [--poses 5] [--memory-trials 5000] [--out results/perf]
 
-Reports, per robot: physics steps per trial and physics ms per trial (the trial phases
-only), render ms per observation (RGB + depth + mask), and end-to-end trials per minute of
-the centroid policy (scene settling, rendering, planning and the trial), single process.
+Writes OUT/perf.json and OUT/perf.md (the README quotes the table). Measured:
+- physics limit: the trial phases' own mj_step calls, recorded during a run and replayed
+  alone (same models, same start states, same controls: the replay ends in the same states),
+  as trials per minute on one core;
+- end to end: `bench run` with `centroid` and 1 worker (observations saved, as by default),
+  wall clock from start to summary, and its ratio to the physics limit; the same with 2
+  workers, and the speed-up;
+- labelling: `bench dataset` candidates per minute with 1 worker, against the same
+  labelling trials' physics alone;
+- memory: each worker's resident memory over a long run (timings.jsonl records it per
+  trial): the peak against the level after its first 5% of trials;
+- planning: the median latency of every shipped policy on one thread (as in a worker).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import platform
 import time
+from collections import defaultdict
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from tempfile import TemporaryDirectory
 
+import mujoco
 import numpy as np
 
+import bench.trial
+from bench.dataset.generate import DatasetConfig, generate
+from bench.execution import ExecConfig
+from bench.results import read_trials
 from bench.runner import RunConfig, run_benchmark
 
+SHIPPED = ("centroid", "random", "ddnet", "dexnet", "dexnet-analytic", "ggcnn", "grconvnet")
+_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_START = mujoco.mjtState.mjSTATE_INTEGRATION | mujoco.mjtState.mjSTATE_WARMSTART
 
-def measure(objects: str, limit: int, poses: int) -> dict:
-    out = {}
-    for robot in ("floating", "ur5"):
-        with TemporaryDirectory() as tmp:
-            cfg = RunConfig(policy="centroid", objects=objects, poses=poses, limit=limit, robot=robot)
+
+@dataclass
+class _Segment:
+    """Consecutive mj_step calls on one (model, data) with nothing else changing the state."""
+    model: mujoco.MjModel
+    start: np.ndarray
+    ctrls: list = field(default_factory=list)
+    ranges: list = field(default_factory=list)  # the finger drive's joint ranges (a ratchet) when they changed
+    nsteps: list = field(default_factory=list)
+    end: np.ndarray | None = None
+
+
+class _Tape:
+    """Stands in for the `mujoco` module inside bench.trial: records every mj_step."""
+
+    def __init__(self) -> None:
+        self.segments: list[_Segment] = []
+        self._last: tuple[int, int] | None = None
+        self._range: np.ndarray | None = None
+
+    def __getattr__(self, name: str):
+        return getattr(mujoco, name)
+
+    def _state(self, m: mujoco.MjModel, d: mujoco.MjData, sig: int) -> np.ndarray:
+        out = np.empty(mujoco.mj_stateSize(m, sig))
+        mujoco.mj_getState(m, d, out, sig)
+        return out
+
+    def mj_step(self, m: mujoco.MjModel, d: mujoco.MjData, nstep: int = 1) -> None:
+        seg = self.segments[-1] if self.segments else None
+        if seg is None or self._last != (id(m), id(d)) or \
+                not np.array_equal(self._state(m, d, _PHYSICS), seg.end):
+            seg = _Segment(m, self._state(m, d, _START))
+            self.segments.append(seg)
+            self._last = (id(m), id(d))
+            self._range = None
+        changed = self._range is None or not np.array_equal(self._range, m.jnt_range)
+        self._range = m.jnt_range.copy() if changed else self._range
+        seg.ranges.append(self._range if changed else None)
+        seg.ctrls.append(d.ctrl.copy())
+        seg.nsteps.append(nstep)
+        mujoco.mj_step(m, d, nstep)
+        seg.end = self._state(m, d, _PHYSICS)
+
+
+@contextmanager
+def recording() -> Iterator[_Tape]:
+    tape = _Tape()
+    bench.trial.mujoco = tape
+    try:
+        yield tape
+    finally:
+        bench.trial.mujoco = mujoco
+
+
+def replay(tape: _Tape) -> tuple[float, float, int]:
+    """Seconds to replay every segment (plain stepping), the fraction that ended in the
+    recorded state, and the number of steps."""
+    datas: dict[int, mujoco.MjData] = {}
+    exact, steps, seconds = 0, 0, 0.0
+    end = np.empty(0)
+    for seg in tape.segments:
+        d = datas.setdefault(id(seg.model), mujoco.MjData(seg.model))
+        mujoco.mj_setState(seg.model, d, seg.start, _START)
+        t0 = time.perf_counter()
+        for ctrl, rng, n in zip(seg.ctrls, seg.ranges, seg.nsteps):
+            d.ctrl[:] = ctrl
+            if rng is not None:
+                seg.model.jnt_range[:] = rng
+            mujoco.mj_step(seg.model, d, n)
+        seconds += time.perf_counter() - t0
+        steps += sum(seg.nsteps)
+        end = np.empty(mujoco.mj_stateSize(seg.model, _PHYSICS))
+        mujoco.mj_getState(seg.model, d, end, _PHYSICS)
+        exact += bool(np.array_equal(end, seg.end))
+    return seconds, exact / max(1, len(tape.segments)), steps
+
+
+def _trials(out: Path) -> int:
+    return sum(1 for r in read_trials(out / "trials.jsonl") if "skipped" not in r)
+
+
+def benchmark_rates(robot: str, limit: int, poses: int) -> dict:
+    cfg = RunConfig(policy="centroid", objects="ycb", poses=poses, limit=limit, robot=robot)
+    with TemporaryDirectory() as tmp:
+        with recording() as tape:
+            run_benchmark(cfg, Path(tmp) / "rec", show_progress=False, save_observations=False)
+        n = _trials(Path(tmp) / "rec")
+        physics_s, exact, steps = replay(tape)
+        walls, files = {}, {}
+        for workers in (1, 2):
+            out = Path(tmp) / f"w{workers}"
             t0 = time.perf_counter()
-            summary = run_benchmark(cfg, Path(tmp), show_progress=False)
-            wall = time.perf_counter() - t0
-            rows = [json.loads(line) for line in (Path(tmp) / "trials.jsonl").read_text().splitlines()]
-            rows = [r for r in rows if "skipped" not in r]  # unsettled scenes were never trials
-        phases = ("pregrasp", "approach", "close", "lift", "move", "release")
-        full = [r for r in rows if all(p in r["timings"] for p in phases)]
-        physics = [sum(r["timings"][p] for p in phases) for r in full]
-        out[robot] = {
-            "trials": summary["trials"],
-            "success_rate": round(summary["success_rate"], 3),
-            "physics_ms_per_full_trial": round(1000 * float(np.mean(physics)), 1) if physics else None,
-            "render_ms": round(1000 * float(np.mean([r["timings"]["render"] for r in rows])), 1),
-            "settle_ms": round(1000 * float(np.mean([r["timings"]["settle"] for r in rows])), 1),
-            "end_to_end_trials_per_min": round(60 * summary["trials"] / wall, 0),
-            "wall_s": round(wall, 1),
-        }
-    return out
+            run_benchmark(cfg, out, show_progress=False, execution=ExecConfig(workers=workers))
+            walls[workers] = time.perf_counter() - t0
+            files[workers] = (out / "trials.jsonl").read_bytes()
+        means = json.loads((Path(tmp) / "w1" / "timings.json").read_text())["timing_means_s"]
+    limit_rate = 60 * n / physics_s
+    e2e = 60 * n / walls[1]
+    return {"trials": n, "physics_steps_per_trial": round(steps / n), "replay_exact": round(exact, 4),
+            "physics_limit_trials_per_min": round(limit_rate), "end_to_end_trials_per_min_1_worker": round(e2e),
+            "end_to_end_vs_limit": round(e2e / limit_rate, 3),
+            "end_to_end_trials_per_min_2_workers": round(60 * n / walls[2]),
+            "speedup_1_to_2_workers": round(walls[1] / walls[2], 2), "same_files_1_and_2_workers": files[1] == files[2],
+            "wall_s": {str(k): round(v, 1) for k, v in walls.items()},
+            "mean_ms_per_trial": {k: round(1000 * v, 1) for k, v in means.items()}}
+
+
+def labelling_rates(limit: int, candidates: int) -> dict:
+    cfg = DatasetConfig(objects="ycb", scenes_per_object=1, limit=limit,
+                        sampler=replace(DatasetConfig().sampler, candidates=candidates))
+    with TemporaryDirectory() as tmp:
+        with recording() as tape:
+            meta = generate(cfg, Path(tmp) / "rec", show_progress=False)
+        physics_s, exact, steps = replay(tape)
+        t0 = time.perf_counter()
+        generate(cfg, Path(tmp) / "w1", execution=ExecConfig(workers=1), show_progress=False)
+        wall = time.perf_counter() - t0
+    limit_rate = 60 * meta["candidates"] / physics_s
+    rate = 60 * meta["candidates"] / wall
+    return {"images": meta["images"], "candidates": meta["candidates"], "positives": meta["positives"],
+            "replay_exact": round(exact, 4), "physics_limit_candidates_per_min": round(limit_rate),
+            "candidates_per_min_1_worker": round(rate), "labelling_vs_limit": round(rate / limit_rate, 3),
+            "wall_s": round(wall, 1)}
+
+
+def memory_growth(trials: int, workers: int) -> dict:
+    from bench.objects.sets import resolve_set
+
+    n_objects = len(resolve_set("ycb"))
+    cfg = RunConfig(policy="centroid", objects="ycb", poses=math.ceil(trials / n_objects), robot="floating")
+    with TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        run_benchmark(cfg, Path(tmp), show_progress=True, save_observations=False,
+                      execution=ExecConfig(workers=workers))
+        wall = time.perf_counter() - t0
+        rows = read_trials(Path(tmp) / "timings.jsonl")
+    by_worker: dict[int, list[tuple[int, float]]] = defaultdict(list)
+    for r in rows:  # timings.jsonl is in canonical order: put each worker's back in its own order
+        by_worker[r["worker_pid"]].append((r["worker_unit"], r["rss_mb"]))
+    per_worker = []
+    for series in by_worker.values():
+        rss = [m for _, m in sorted(series)]
+        warm = rss[: max(1, len(rss) // 20)]
+        per_worker.append({"trials": len(rss), "after_first_5pct_mb": max(warm), "peak_mb": max(rss),
+                           "growth": round(max(rss) / max(warm) - 1, 4)})
+    return {"trials": len(rows), "workers": len(per_worker), "wall_s": round(wall, 1), "per_worker": per_worker,
+            "max_growth": max(w["growth"] for w in per_worker)}
+
+
+def planning_latency(n: int) -> dict:
+    from bench.plan_latency import measure
+
+    return {p: measure(p, {}, n, threads=1)["median_ms"] for p in SHIPPED}
+
+
+def markdown(doc: dict) -> str:
+    b, lab, mem = doc["benchmark"], doc["labelling"], doc["memory"]
+    rows = ["| measure | figure | target |", "|---|---|---|"]
+    for robot, r in b.items():
+        rows += [f"| physics limit, {robot} (trial phases stepped alone, 1 core) | "
+                 f"{r['physics_limit_trials_per_min']:,} trials/min | |",
+                 f"| `bench run` centroid, {robot}, 1 worker | {r['end_to_end_trials_per_min_1_worker']:,} trials/min "
+                 f"= **{100 * r['end_to_end_vs_limit']:.0f}%** of the limit | >= 70% |",
+                 f"| the same, 2 workers | {r['end_to_end_trials_per_min_2_workers']:,} trials/min, "
+                 f"**{r['speedup_1_to_2_workers']:.2f}x** | >= 1.8x |"]
+    rows += [f"| labelling, 1 worker | {lab['candidates_per_min_1_worker']:,} candidates/min = "
+             f"**{100 * lab['labelling_vs_limit']:.0f}%** of its physics limit "
+             f"({lab['physics_limit_candidates_per_min']:,}) | >= 70% |",
+             f"| memory over {mem['trials']:,} trials, {mem['workers']} workers | peak "
+             f"{max(w['peak_mb'] for w in mem['per_worker']):.0f} MB per worker, growth "
+             f"**{100 * mem['max_growth']:.1f}%** | < 10% |"]
+    rows.append("| planning, median, 1 thread | " + ", ".join(f"{p} {ms:.1f} ms" for p, ms in doc["planning_ms"].items())
+                + " | |")
+    return "\n".join(rows) + "\n"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--objects", default="ycb")
-    parser.add_argument("--limit", type=int, default=20)
-    parser.add_argument("--poses", type=int, default=3)
+    parser.add_argument("--limit", type=int, default=20, help="YCB objects in the rate runs")
+    parser.add_argument("--poses", type=int, default=5)
+    parser.add_argument("--label-objects", type=int, default=4)
+    parser.add_argument("--candidates", type=int, default=48)
+    parser.add_argument("--memory-trials", type=int, default=5000)
+    parser.add_argument("--plan-observations", type=int, default=30)
+    parser.add_argument("--out", default="results/perf")
     args = parser.parse_args()
-    result = measure(args.objects, args.limit, args.poses)
-    print(json.dumps(result, indent=2))
+    doc = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": __import__("os").cpu_count(),
+                       "mujoco": mujoco.__version__}}
+    doc["benchmark"] = {robot: benchmark_rates(robot, args.limit, args.poses) for robot in ("floating", "ur5")}
+    print(json.dumps(doc["benchmark"], indent=1), flush=True)
+    doc["labelling"] = labelling_rates(args.label_objects, args.candidates)
+    print(json.dumps(doc["labelling"], indent=1), flush=True)
+    doc["planning_ms"] = planning_latency(args.plan_observations)
+    doc["memory"] = memory_growth(args.memory_trials, workers=2)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "perf.json").write_text(json.dumps(doc, indent=1) + "\n")
+    (out / "perf.md").write_text(markdown(doc))
+    print(markdown(doc))
 
 
 if __name__ == "__main__":

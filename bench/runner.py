@@ -25,7 +25,8 @@ from bench.policy import PolicyInput, load_policy
 from bench.provenance import git_commit, object_hash, package_versions
 from bench.results import (OBSERVATIONS_DIR, VIDEOS_DIR, read_trials, summarize, trial_stem, write_summary,
                            write_tables)
-from bench.scene import SceneConfig, UnsettledScene, build_scene_model, make_scene
+from bench.scene import SceneConfig, UnsettledScene, build_scene_model
+from bench.scene_cache import model_digest, settled_scene
 from bench.trial import FAILURE_REASONS, TrialConfig, TrialEnv, TrialResult
 from bench.video import VIDEO_MODES, TrialVideo
 
@@ -131,6 +132,15 @@ def save_observation(obs: Observation, folder: Path, name: str) -> None:
     os.replace(tmp, folder / f"{name}.jpg")
 
 
+def resident_mb() -> float:
+    """This process's resident memory now (Linux /proc; 0 elsewhere), for timings.jsonl."""
+    try:
+        pages = int(Path("/proc/self/statm").read_text().split()[1])
+    except (OSError, IndexError, ValueError):
+        return 0.0
+    return round(pages * os.sysconf("SC_PAGE_SIZE") / 2**20, 1)
+
+
 def single_thread_torch() -> None:
     """One torch thread per worker: the workers are the parallelism, and a network's sums
     then come out bit for bit the same in every worker (the thread count changes them)."""
@@ -146,6 +156,7 @@ class _ObjectTrials:
     scene_model: object = None
     env: TrialEnv | None = None
     rejected: str = ""
+    digest: str = ""  # the scene model's, for the settled-scene cache
 
 
 @dataclass
@@ -167,6 +178,7 @@ class TrialJob:
         self._policy = load_policy(self.cfg.policy, self.cfg.policy_options)
         single_thread_torch()  # after loading: a policy may set its own thread count
         self._recorder = TrialVideo() if self.video != "none" else None
+        self._units_run = 0  # this worker's trials so far (timings.jsonl: memory over a run)
 
     def open(self, task: Task) -> _ObjectTrials:
         spec: ObjectSpec = task.payload
@@ -177,7 +189,7 @@ class TrialJob:
         except BenchError as exc:
             return _ObjectTrials(rejected=str(getattr(exc, "problem", exc)))
         env.on_step = self._recorder
-        return _ObjectTrials(obj, object_hash(obj), scene_model, env)
+        return _ObjectTrials(obj, object_hash(obj), scene_model, env, digest=model_digest(scene_model))
 
     def _skip(self, spec: ObjectSpec, pose: int, why: str, detail: str) -> UnitResult:
         seed = scene_seed(self.cfg.seed, spec.id, pose)
@@ -192,7 +204,7 @@ class TrialJob:
         seed = scene_seed(cfg.seed, spec.id, pose)
         t0 = time.perf_counter()
         try:
-            scene = make_scene(ctx.obj, seed, cfg.scene, ctx.scene_model)
+            scene = settled_scene(ctx.obj, seed, cfg.scene, ctx.scene_model, ctx.digest)
         except UnsettledScene as exc:  # reported and skipped: never observed in motion
             return self._skip(spec, pose, "unsettled", str(exc))
         except BenchError as exc:
@@ -217,7 +229,9 @@ class TrialJob:
         result.timings = {}
         record = trial_record(cfg, spec, pose, seed, scene, result, ctx.asset)
         del record["timings"]  # not a function of the config: they go to timings.jsonl
-        return UnitResult(record, {"timings": timings})
+        self._units_run += 1
+        return UnitResult(record, {"timings": timings, "worker_pid": os.getpid(), "worker_unit": self._units_run,
+                                   "rss_mb": resident_mb()})
 
     def crashed(self, task: Task, pose: int, detail: str) -> UnitResult:
         spec = task.payload

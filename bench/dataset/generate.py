@@ -37,7 +37,8 @@ from bench.provenance import git_commit, package_versions
 from bench.results import read_trials
 from bench.robot.gripper import JAW_SIZES
 from bench.runner import scene_seed
-from bench.scene import SceneConfig, build_scene_model, make_scene
+from bench.scene import SceneConfig, build_scene_model
+from bench.scene_cache import model_digest, settled_scene
 from bench.trial import TrialConfig, TrialEnv
 
 
@@ -83,6 +84,7 @@ class _ObjectLabelling:
     scene_model: object = None
     envs: dict = field(default_factory=dict)
     rejected: str = ""
+    digest: str = ""  # the scene model's, for the settled-scene cache
 
 
 def open_object(spec: ObjectSpec, cfg: DatasetConfig) -> _ObjectLabelling:
@@ -93,7 +95,7 @@ def open_object(spec: ObjectSpec, cfg: DatasetConfig) -> _ObjectLabelling:
         return _ObjectLabelling(rejected=str(getattr(exc, "problem", exc)))
     envs = {j: TrialEnv(obj, cfg.scene, replace(cfg.trial, gripper=replace(cfg.trial.gripper, jaw=j)),
                         alone_model=scene_model) for j in cfg.jaw_sizes}
-    return _ObjectLabelling(obj, scene_model, envs)
+    return _ObjectLabelling(obj, scene_model, envs, digest=model_digest(scene_model))
 
 
 def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path, models: _ObjectLabelling | None = None) -> dict:
@@ -103,7 +105,7 @@ def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path, models:
         raise BenchError(models.rejected)
     obj, envs = models.obj, models.envs
     seed = scene_seed(cfg.seed, spec.id, k)
-    scene = make_scene(obj, seed, cfg.scene, models.scene_model)
+    scene = settled_scene(obj, seed, cfg.scene, models.scene_model, models.digest)
     base_jaw = cfg.trial.gripper.jaw
     env = envs[min(envs, key=lambda j: abs(j - base_jaw))]
     env.reset(scene)
