@@ -228,7 +228,7 @@ def main() -> None:
     parser.add_argument("--candidates", type=int, default=48)
     parser.add_argument("--memory-trials", type=int, default=5000)
     parser.add_argument("--plan-observations", type=int, default=30)
-    parser.add_argument("--out", default="results/perf")
+    parser.add_argument("--out", default="results/baselines/perf")
     args = parser.parse_args()
     doc = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": __import__("os").cpu_count(),
                        "mujoco": mujoco.__version__}}

@@ -133,7 +133,13 @@ def closed_loop_table(root: Path, policy: str = "ggcnn") -> str:
     return "\n".join(rows) + "\n"
 
 
-TABLES = {"comparison": comparison_table, "ablation": ablation_table, "pairs": pairs_table,
+def perf_table(root: Path) -> str:
+    """`make perf`'s table, as bench.perf wrote it (root/perf/perf.md)."""
+    path = root / "perf" / "perf.md"
+    return path.read_text() if path.is_file() else "(no perf/perf.md yet: run `make perf`)\n"
+
+
+TABLES = {"comparison": comparison_table, "ablation": ablation_table, "pairs": pairs_table, "perf": perf_table,
           "closed-loop": closed_loop_table}
 
 

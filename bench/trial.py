@@ -194,6 +194,11 @@ class TrialEnv:
         self._is_robot[self.grip.robot_geoms] = True
         self._is_arm = self._is_robot.copy()  # robot geoms that are not the gripper's
         self._is_arm[[*self.grip.finger_geoms, self.grip.palm_geom]] = False
+        # What touching each geom means, for contacts(): 1 left finger, 2 right, 4 table, 8 arm.
+        self._contact_bits = np.where(self._is_arm, 8, 0).astype(np.int64)
+        self._contact_bits[self.grip.finger_geoms[0]] |= 1
+        self._contact_bits[self.grip.finger_geoms[1]] |= 2
+        self._contact_bits[self.table_geom] |= 4
         self.obj_adr = object_qpos_adr(self.model)
         self.obj_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "object")
         self._hull_points = np.concatenate(obj.hulls)
@@ -253,10 +258,11 @@ class TrialEnv:
         g = self.data.contact.geom[:n]
         side = self._is_obj[g]
         with_obj = side[:, 0] ^ side[:, 1]
+        if not with_obj.any():
+            return False, False, False, False
         other = np.where(side[:, 0], g[:, 1], g[:, 0])[with_obj]
-        fl, fr = self.grip.finger_geoms
-        return (bool((other == fl).any()), bool((other == fr).any()), bool((other == self.table_geom).any()),
-                bool(self._is_arm[other].any()))
+        bits = int(np.bitwise_or.reduce(self._contact_bits[other]))
+        return bool(bits & 1), bool(bits & 2), bool(bits & 4), bool(bits & 8)
 
     def robot_contact_force(self) -> tuple[float, int]:
         """Total normal force of the contacts between the robot and the world (object,
@@ -302,12 +308,11 @@ class TrialEnv:
         if n == 0:
             return
         dist = self.data.contact.dist[:n]
-        i = int(np.argmin(dist))
-        pen = -float(dist[i])
+        pen = -float(dist.min())
         if pen > self._max_pen:
             self._max_pen = pen
             if pen > self.cfg.max_penetration:
-                a, b = self.data.contact.geom[i]
+                a, b = self.data.contact.geom[int(dist.argmin())]
                 raise _Failure("sim_error", f"penetration {pen * 1000:.1f} mm between {self._geom_name(int(a))} "
                                             f"and {self._geom_name(int(b))} in {self._phase_name}")
 
@@ -318,17 +323,22 @@ class TrialEnv:
         after every step and may end the trial."""
         dt = self.model.opt.timestep
         steps = max(1, int(round(duration / dt)))
-        start = self.target.copy()
-        path = [start] + targets
-        for k in range(1, steps + 1):
-            s = smoothstep(min(1.0, k / (0.85 * steps)))  # the last 15% holds the goal
-            x = s * (len(path) - 1)
-            i = min(int(x), len(path) - 2)
-            self.robot.apply(self.data, path[i] + (x - i) * (path[i + 1] - path[i]))
-            mujoco.mj_step(self.model, self.data)
-            self.drive.step(self.data)
+        path = np.array([self.target.copy()] + list(targets))
+        # Every step's target at once (the same float operations as step by step):
+        # smoothstep along the waypoints, the last 15% holding the goal.
+        s = np.minimum(1.0, np.arange(1, steps + 1) / (0.85 * steps))
+        s = s * s * (3 - 2 * s)
+        x = s * (len(path) - 1)
+        i = np.minimum(x.astype(np.int64), len(path) - 2)
+        goals = path[i] + (x - i)[:, None] * (path[i + 1] - path[i])
+        model, data = self.model, self.data
+        apply, drive_step, check = self.robot.apply, self.drive.step, self._check_penetration
+        for k in range(steps):
+            apply(data, goals[k])
+            mujoco.mj_step(model, data)
+            drive_step(data)
             self.sim_time += dt
-            self._check_penetration()
+            check()
             if self.on_step is not None:
                 self.on_step(self)
             if watch is not None:
