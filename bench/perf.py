@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
 import time
 from collections import defaultdict
@@ -36,6 +37,7 @@ import numpy as np
 import bench.trial
 from bench.dataset.generate import DatasetConfig, generate
 from bench.execution import ExecConfig
+from bench.provenance import git_commit
 from bench.results import read_trials
 from bench.runner import RunConfig, run_benchmark
 
@@ -152,7 +154,8 @@ def benchmark_rates(robot: str, limit: int, poses: int) -> dict:
 
 
 def labelling_rates(limit: int, candidates: int) -> dict:
-    cfg = DatasetConfig(objects="ycb", scenes_per_object=1, limit=limit,
+    """`make data`'s settings (random objects, 2 scenes each) on the first `limit` objects."""
+    cfg = DatasetConfig(objects="random", scenes_per_object=2, limit=limit,
                         sampler=replace(DatasetConfig().sampler, candidates=candidates))
     with TemporaryDirectory() as tmp:
         with recording() as tape:
@@ -222,16 +225,16 @@ def markdown(doc: dict) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--limit", type=int, default=20, help="YCB objects in the rate runs")
+    parser.add_argument("--limit", type=int, default=0, help="YCB objects in the rate runs (0: all 78)")
     parser.add_argument("--poses", type=int, default=5)
-    parser.add_argument("--label-objects", type=int, default=4)
+    parser.add_argument("--label-objects", type=int, default=5)
     parser.add_argument("--candidates", type=int, default=48)
     parser.add_argument("--memory-trials", type=int, default=5000)
     parser.add_argument("--plan-observations", type=int, default=30)
     parser.add_argument("--out", default="results/baselines/perf")
     args = parser.parse_args()
-    doc = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": __import__("os").cpu_count(),
-                       "mujoco": mujoco.__version__}}
+    doc = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
+                       "mujoco": mujoco.__version__}, "git_commit": git_commit(), "args": vars(args)}
     doc["benchmark"] = {robot: benchmark_rates(robot, args.limit, args.poses) for robot in ("floating", "ur5")}
     print(json.dumps(doc["benchmark"], indent=1), flush=True)
     doc["labelling"] = labelling_rates(args.label_objects, args.candidates)

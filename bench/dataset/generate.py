@@ -79,12 +79,20 @@ def jaw_px(jaw_m: float, K: np.ndarray, depth: float) -> float:
 
 @dataclass
 class _ObjectLabelling:
-    """A worker's models for one object, shared by its images: one per jaw size."""
+    """A worker's models for one object, shared by its images: one per jaw size, each
+    compiled when first needed (an object without a positive never needs the retests')."""
     obj: object = None
     scene_model: object = None
+    cfg: DatasetConfig | None = None
     envs: dict = field(default_factory=dict)
     rejected: str = ""
     digest: str = ""  # the scene model's, for the settled-scene cache
+
+    def env(self, jaw: float) -> TrialEnv:
+        if jaw not in self.envs:
+            trial = replace(self.cfg.trial, gripper=replace(self.cfg.trial.gripper, jaw=jaw))
+            self.envs[jaw] = TrialEnv(self.obj, self.cfg.scene, trial, alone_model=self.scene_model)
+        return self.envs[jaw]
 
 
 def open_object(spec: ObjectSpec, cfg: DatasetConfig) -> _ObjectLabelling:
@@ -93,9 +101,7 @@ def open_object(spec: ObjectSpec, cfg: DatasetConfig) -> _ObjectLabelling:
         _, scene_model = build_scene_model(obj, cfg.scene)
     except BenchError as exc:
         return _ObjectLabelling(rejected=str(getattr(exc, "problem", exc)))
-    envs = {j: TrialEnv(obj, cfg.scene, replace(cfg.trial, gripper=replace(cfg.trial.gripper, jaw=j)),
-                        alone_model=scene_model) for j in cfg.jaw_sizes}
-    return _ObjectLabelling(obj, scene_model, envs, digest=model_digest(scene_model))
+    return _ObjectLabelling(obj, scene_model, cfg, digest=model_digest(scene_model))
 
 
 def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path, models: _ObjectLabelling | None = None) -> dict:
@@ -103,11 +109,11 @@ def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path, models:
     models = models or open_object(spec, cfg)
     if models.rejected:
         raise BenchError(models.rejected)
-    obj, envs = models.obj, models.envs
+    obj = models.obj
     seed = scene_seed(cfg.seed, spec.id, k)
     scene = settled_scene(obj, seed, cfg.scene, models.scene_model, models.digest)
     base_jaw = cfg.trial.gripper.jaw
-    env = envs[min(envs, key=lambda j: abs(j - base_jaw))]
+    env = models.env(min(cfg.jaw_sizes, key=lambda j: abs(j - base_jaw)))
     env.reset(scene)
     obs = env.observe()
     rng = np.random.default_rng(seed + 7919 * (k + 1))
@@ -121,7 +127,8 @@ def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path, models:
         row = {"index": i, "grasp": cand.line(), "success": first.success, "reason": first.reason,
                "detail": first.detail, "jaw_m": base_jaw, "working_jaws_m": []}
         if first.success:  # Jacquard's retest: every jaw size, a line per size that works
-            for j, jenv in envs.items():
+            for j in cfg.jaw_sizes:
+                jenv = models.env(j)
                 ok = True if jenv is env else _retry(jenv, scene, obs, cand)
                 if ok:
                     row["working_jaws_m"].append(j)
