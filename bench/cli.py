@@ -95,7 +95,7 @@ def _run(args: argparse.Namespace) -> int:
                     plan_time_limit_s=args.plan_time_limit, scene=scene_config(args), trial=trial)
     out = Path(args.out or f"results/{args.policy.replace(':', '_').replace('.', '_')}_{args.objects.strip('/').replace('/', '_')}_{args.robot}")
     summary = run_benchmark(cfg, out, save_observations=args.observations, video=args.video,
-                            execution=execution_config(args))
+                            execution=execution_config(args), shared_planner=args.shared_planner)
     print((out / "per_object.md").read_text())
     lo, hi = summary["ci95"]
     print(f"{summary['policy']}: {summary['successes']}/{summary['trials']} = {100 * summary['success_rate']:.1f}% "
@@ -331,6 +331,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="side-camera MP4s of failed (or all) trials in OUT/videos/, linked from `bench report`")
     p.add_argument("--plan-time-limit", type=float, default=60.0, metavar="S",
                    help="a plan that takes longer fails its trial with policy_error (0: none); recorded")
+    p.add_argument("--shared-planner", action="store_true",
+                   help="the parent holds the policy (e.g. a network on the GPU) and plans for every worker, "
+                        "batching requests that arrive together (plan_batch); workers only simulate")
     _add_execution(p)
     p = sub.add_parser("dataset", help=COMMANDS["dataset"][1])
     p.add_argument("--objects", default="random")

@@ -16,6 +16,7 @@ import numpy as np
 
 from bench.errors import BenchError
 from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
+from bench.execution.backends import ask_parent
 from bench.execution.limits import TimeLimitExceeded, time_limit
 from bench.grasp import Grasp
 from bench.objects.asset import SimObject, build_object
@@ -159,13 +160,41 @@ class _ObjectTrials:
     digest: str = ""  # the scene model's, for the settled-scene cache
 
 
+class _PlanByParent:
+    """A worker's stand-in for the policy when the parent holds it (TrialJob.shared_planner)."""
+
+    def __init__(self) -> None:
+        self.seed: int | None = None
+
+    def reset(self, seed: int) -> None:
+        self.seed = seed
+
+    def plan(self, obs: PolicyInput) -> list[Grasp]:
+        kind, value = ask_parent((self.seed, obs))
+        if kind == "error":
+            raise RuntimeError(value)
+        return value
+
+
+@dataclass
+class PlannerStats:
+    requests: int = 0
+    batches: int = 0
+    largest_batch: int = 0
+
+
 @dataclass
 class TrialJob:
-    """`bench run`'s work for bench.execution: a task per object, a unit per pose."""
+    """`bench run`'s work for bench.execution: a task per object, a unit per pose.
+
+    With `shared_planner`, workers only simulate and render: every plan is asked of the one
+    policy the parent holds (a network on the GPU), and the requests that arrive together
+    go to the policy's `plan_batch(inputs, seeds)` at once when it has one."""
     cfg: RunConfig
     out: Path
     save_observations: bool = True
     video: str = "none"
+    shared_planner: bool = False
 
     @property
     def name(self) -> str:
@@ -175,8 +204,11 @@ class TrialJob:
         return {k: v for k, v in self.__dict__.items() if not k.startswith("_")}
 
     def setup(self) -> None:
-        self._policy = load_policy(self.cfg.policy, self.cfg.policy_options)
-        single_thread_torch()  # after loading: a policy may set its own thread count
+        if self.shared_planner:
+            self._policy = _PlanByParent()
+        else:
+            self._policy = load_policy(self.cfg.policy, self.cfg.policy_options)
+            single_thread_torch()  # after loading: a policy may set its own thread count
         self._recorder = TrialVideo() if self.video != "none" else None
         self._units_run = 0  # this worker's trials so far (timings.jsonl: memory over a run)
 
@@ -233,6 +265,33 @@ class TrialJob:
         return UnitResult(record, {"timings": timings, "worker_pid": os.getpid(), "worker_unit": self._units_run,
                                    "rss_mb": resident_mb()})
 
+    def serve(self, payloads: list[tuple[int | None, PolicyInput]]) -> list[tuple[str, object]]:
+        """In the parent: plans for the workers' (seed, input) requests, in one batch when
+        the policy has plan_batch; an exception is returned for its trial's policy_error."""
+        if getattr(self, "_served", None) is None:
+            self._served = load_policy(self.cfg.policy, self.cfg.policy_options)
+            single_thread_torch()  # as in a worker (on a GPU it changes nothing)
+            self.planner_stats = PlannerStats()
+        policy, stats = self._served, self.planner_stats
+        stats.requests += len(payloads)
+        stats.batches += 1
+        stats.largest_batch = max(stats.largest_batch, len(payloads))
+        seeds, inputs = [s for s, _ in payloads], [o for _, o in payloads]
+        if callable(getattr(policy, "plan_batch", None)):
+            try:
+                return [("ok", list(g)) for g in policy.plan_batch(inputs, seeds)]
+            except Exception as exc:  # a user's policy may raise anything: every trial of the batch
+                return [("error", f"{type(exc).__name__}: {exc}")] * len(payloads)
+        answers = []
+        for seed, obs in payloads:
+            try:
+                if hasattr(policy, "reset"):
+                    policy.reset(seed)
+                answers.append(("ok", list(policy.plan(obs))))
+            except Exception as exc:
+                answers.append(("error", f"{type(exc).__name__}: {exc}"))
+        return answers
+
     def crashed(self, task: Task, pose: int, detail: str) -> UnitResult:
         spec = task.payload
         result = TrialResult(False, "crashed", detail=detail)
@@ -252,12 +311,13 @@ def select_objects(cfg: RunConfig) -> list[ObjectSpec]:
 
 
 def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_observations: bool = True,
-                  video: str = "none", execution: ExecConfig | None = None) -> dict:
+                  video: str = "none", execution: ExecConfig | None = None, shared_planner: bool = False) -> dict:
     """Run (or resume) a benchmark into `out`; returns the summary. With save_observations,
     each trial's observation goes to out/observations/<object>_<pose>.jpg; with video
     "failures" or "all", a side-camera MP4 of those trials to out/videos/<object>_<pose>.mp4.
     Neither changes a trial (they only render), so neither is part of the run's config, and
-    nor is `execution` (workers, backend): the files are the same for any of them."""
+    nor is `execution` (workers, backend): the files are the same for any of them.
+    `shared_planner`: the parent holds the policy and plans for every worker (TrialJob)."""
     if video not in VIDEO_MODES:
         raise BenchError(f"--video must be one of {', '.join(VIDEO_MODES)}, got {video!r}")
     execution = execution or ExecConfig()
@@ -269,7 +329,9 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_ob
     config_doc = json.loads(json.dumps(asdict(cfg)))
     folder = RunFolder(out, config_doc, _identity, records="trials.jsonl", extras="timings.jsonl")
     finished = folder.open()
-    job = TrialJob(cfg, out, save_observations, video)
+    if shared_planner and execution.backend != "local":
+        raise BenchError("--shared-planner needs --backend local (the parent must reach its workers)")
+    job = TrialJob(cfg, out, save_observations, video, shared_planner)
     tasks = [Task(s.id, s, tuple(k for k in range(cfg.poses) if (s.id, k) not in finished)) for s in specs]
     order = [(s.id, k) for s in specs for k in range(cfg.poses)]
     bar = progress_bar(len(order), len(order) - sum(len(t.units) for t in tasks), job.name, "trial", show_progress)
@@ -297,7 +359,9 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_ob
     write_tables(summary, out)
     write_timings(out, order, {"wall_s": round(wall, 2), "trials_run": stats.units, "retried": stats.retried,
                                "crashed": stats.crashed, "replaced_workers": stats.replaced_workers,
-                               "execution": execution.describe()})
+                               "execution": execution.describe(),
+                               "shared_planner": asdict(job.planner_stats) if shared_planner and
+                               getattr(job, "planner_stats", None) else None})
     return summary
 
 

@@ -28,13 +28,15 @@ another orientation drawn from the same seed; after `max_drop_attempts` the scen
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import mujoco
 import numpy as np
 
 from bench.camera import CameraConfig
 from bench.errors import BenchError
+from bench.model_cache import compile_cached
+from bench.provenance import object_hash
 
 
 class UnsettledScene(BenchError):
@@ -266,7 +268,7 @@ def build_scene_model(obj: SimObject, cfg: SceneConfig) -> tuple[mujoco.MjSpec, 
     spec = base_spec(cfg)
     add_object(spec, obj, cfg.physics)
     try:
-        model = spec.compile()
+        model = compile_cached(spec, ["scene", object_hash(obj), obj.spec.id, asdict(cfg)])
     except Exception as exc:
         raise BenchError(f"{obj.spec.source}: MuJoCo cannot compile this object ({exc})".splitlines()[0]) from None
     return spec, model

@@ -39,7 +39,9 @@ import numpy as np
 
 from bench.grasp import Grasp, Rectangle, WorldGrasp, WorldGraspConfig, as_rectangle, to_world
 from bench.objects.asset import SimObject
+from bench.model_cache import compile_cached
 from bench.observation import Observation, observe, observe_from, place_object
+from bench.provenance import object_hash
 from bench.robot.base import Robot
 from bench.robot.floating import FloatingGripper
 from bench.robot.gripper import FingerDrive, GripperConfig, GripperHandles
@@ -180,7 +182,8 @@ class TrialEnv:
         self.robot.build(spec, trial_cfg.gripper)
         apply_contact_settings(spec, scene_cfg.physics)
         self.spec = spec
-        self.model = spec.compile()
+        self.model = compile_cached(spec, ["trial", object_hash(obj), obj.spec.id, asdict(scene_cfg),
+                                           asdict(trial_cfg)])
         self.data = mujoco.MjData(self.model)
         self.robot.bind(self.model)
         self.grip = GripperHandles.from_model(self.model)

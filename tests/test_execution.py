@@ -252,3 +252,25 @@ def test_a_cached_settled_scene_is_the_scene_settling_gives(tmp_path, monkeypatc
         assert s.object_quat.tobytes() == fresh.object_quat.tobytes() and s.attempts == fresh.attempts
     other = settled_scene(obj, 4, cfg, model, model_digest(model))  # another seed is another entry
     assert len(list((tmp_path / "scenes").rglob("*.json"))) == 2 and other.object_pos.tobytes() != fresh.object_pos.tobytes()
+
+
+def test_a_shared_planner_in_the_parent_plans_for_every_worker(in_process, tmp_path):
+    run_benchmark(SMALL, tmp_path / "shared", show_progress=False, execution=ExecConfig(workers=2),
+                  shared_planner=True)
+    assert _files(tmp_path / "shared") == _files(in_process)
+    stats = json.loads((tmp_path / "shared" / "timings.json").read_text())["this_run"]["shared_planner"]
+    assert stats["requests"] == 6 and 1 <= stats["batches"] <= 6
+
+
+def test_ddnet_plans_a_batch_as_it_plans_each_image():
+    from bench.plan_latency import observations
+    from bench.policy import load_policy
+
+    policy = load_policy("ddnet")
+    obs = observations("shapes", 2)
+    one_by_one = [policy.plan(o) for o in obs]
+    batched = policy.plan_batch(obs, [0, 0])
+    for a, b in zip(one_by_one, batched):
+        assert len(a) == len(b) and len(a) > 0
+        for ga, gb in zip(a, b):
+            assert abs(ga.p1[0] - gb.p1[0]) < 1e-2 and abs(ga.p2[1] - gb.p2[1]) < 1e-2

@@ -35,6 +35,27 @@ def _short_error(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}{where}"
 
 
+# How a worker asks the parent for something mid-unit (a plan from the policy the parent
+# holds, see TrialJob.shared_planner): set by the backend before the job is set up.
+_ASK_PARENT: Any = None
+
+
+def ask_parent(payload: Any) -> Any:
+    """Send `payload` to the parent's job.serve() and wait for its answer."""
+    if _ASK_PARENT is None:
+        raise RuntimeError("this backend cannot ask the parent (use --backend local)")
+    return _ASK_PARENT(payload)
+
+
+def _trim_heap() -> None:
+    """Give the memory freed by the last object's models back to the OS (glibc): without it,
+    a worker's resident memory grew by half over 2,000 trials, from heap fragmentation."""
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+
+
 class WorkerCore:
     """The worker's side: the job set up once, the current object's context kept across its units."""
 
@@ -48,6 +69,7 @@ class WorkerCore:
         try:
             if task.key != self._key:
                 self._key, self._ctx = None, None
+                _trim_heap()
                 self._ctx = self.job.open(task)
                 self._key = task.key
             return Outcome("ok", result=self.job.run(self._ctx, task, unit))
@@ -83,6 +105,8 @@ class InProcessBackend:
 
     def spawn(self, wid: int) -> Worker:
         if self._core is None:
+            global _ASK_PARENT
+            _ASK_PARENT = lambda payload: self.job.serve([payload])[0]  # noqa: E731 - the parent is here
             self._core = WorkerCore(self.job)
         return _InProcessWorker(wid, self._core)
 
@@ -95,7 +119,8 @@ class InProcessBackend:
         return out
 
     def shutdown(self) -> None:
-        self._core = None
+        global _ASK_PARENT
+        self._core, _ASK_PARENT = None, None
 
 
 # --- local worker processes -------------------------------------------------------------
@@ -110,6 +135,16 @@ def _die_with_parent() -> None:
 def _process_main(conn: Connection, job: Job) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     _die_with_parent()
+    global _ASK_PARENT
+
+    def ask(payload: Any) -> Any:
+        conn.send(("ask", payload))
+        msg = conn.recv()
+        if msg is None:  # the parent is shutting down
+            raise SystemExit(0)
+        return msg[1]
+
+    _ASK_PARENT = ask
     try:
         core = WorkerCore(job)
     except Exception as exc:
@@ -185,16 +220,24 @@ class LocalBackend:
             handles[w.conn] = w
             handles[w.proc.sentinel] = w
         out: dict[int, Outcome] = {}
+        asks: list[tuple[_ProcessWorker, Any]] = []
         for ready in wait_ready(list(handles), timeout):
             w = handles[ready]
             if w.wid in out:
                 continue
-            outcome = self._receive(w)
+            outcome = self._receive(w, asks)
             if outcome is not None:
                 out[w.wid] = outcome
+        if asks:  # every request that came in at once, served together (a batch for a network)
+            answers = self.job.serve([payload for _, payload in asks])
+            for (w, _), answer in zip(asks, answers):
+                try:
+                    w.conn.send(("answer", answer))
+                except (BrokenPipeError, OSError):
+                    pass  # it died meanwhile: its sentinel says so
         return list(out.items())
 
-    def _receive(self, w: _ProcessWorker) -> Outcome | None:
+    def _receive(self, w: _ProcessWorker, asks: list) -> Outcome | None:
         while True:
             try:
                 if not w.conn.poll():
@@ -204,6 +247,9 @@ class LocalBackend:
                 msg = w.conn.recv()
             except (EOFError, OSError):
                 return Outcome("dead", w.death())
+            if isinstance(msg, tuple) and msg[0] == "ask":
+                asks.append((w, msg[1]))
+                return None  # it waits for the answer: nothing more will come from it now
             if not w.ready:  # the ready message (or a failed setup) comes first
                 w.ready = True
                 if msg.kind == "fatal":

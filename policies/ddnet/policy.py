@@ -6,6 +6,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from bench.errors import BenchError
@@ -63,17 +64,26 @@ class DDNet:
         return info
 
     def plan(self, obs: PolicyInput) -> list[DoubleDot]:
+        return self.plan_batch([obs])[0]
+
+    def plan_batch(self, inputs: list[PolicyInput], seeds: list | None = None) -> list[list[DoubleDot]]:
+        """Several observations in one forward pass (bench run --shared-planner: a GPU serving
+        every worker); `seeds` are unused, DD-Net being deterministic."""
         t0 = time.perf_counter()
         size = self.model_cfg.input_size
-        M = view_matrix(obs.depth.shape, size)
-        x = torch.from_numpy(network_input(obs.rgb, obs.depth, M, size, self.model_cfg.input_mode))[None]
+        views = [view_matrix(obs.depth.shape, size) for obs in inputs]
+        x = torch.from_numpy(np.stack([network_input(o.rgb, o.depth, M, size, self.model_cfg.input_mode)
+                                       for o, M in zip(inputs, views)]))
         with torch.inference_mode():
             out = self.model(x)
         t1 = time.perf_counter()
-        max_px = metres_to_px(GRIPPER_MAX_OPENING_M, obs) * scale_of(M)
-        pairs = decode(out, STRIDE, max_px, self.decode_cfg)
-        Minv = invert(M)
-        p1, p2 = apply_points(Minv, pairs.p1), apply_points(Minv, pairs.p2)
+        plans = []
+        for i, (obs, M) in enumerate(zip(inputs, views)):
+            max_px = metres_to_px(GRIPPER_MAX_OPENING_M, obs) * scale_of(M)
+            pairs = decode({k: v[i:i + 1] for k, v in out.items()}, STRIDE, max_px, self.decode_cfg)
+            Minv = invert(M)
+            p1, p2 = apply_points(Minv, pairs.p1), apply_points(Minv, pairs.p2)
+            plans.append([DoubleDot((float(a[0]), float(a[1])), (float(b[0]), float(b[1])), float(s))
+                          for a, b, s in zip(p1, p2, pairs.score)])
         self.last_timing = {"network_s": t1 - t0, "grouping_s": time.perf_counter() - t1}
-        return [DoubleDot((float(a[0]), float(a[1])), (float(b[0]), float(b[1])), float(s))
-                for a, b, s in zip(p1, p2, pairs.score)]
+        return plans
