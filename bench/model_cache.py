@@ -39,13 +39,18 @@ def _enabled() -> bool:
     return os.environ.get("GRASPBENCH_MODEL_CACHE", "on").lower() not in ("off", "0", "false", "no")
 
 
+def model_key(made_from: list) -> str:
+    """The cache key of a model built from `made_from` by this code and this MuJoCo."""
+    doc = json.dumps([made_from, code_digest(), mujoco.__version__], sort_keys=True, default=str)
+    return hashlib.sha256(doc.encode()).hexdigest()[:32]
+
+
 def compile_cached(spec: mujoco.MjSpec, made_from: list) -> mujoco.MjModel:
     """spec.compile(), or the same model from the cache; `made_from`: everything the spec
     was built from (JSON-able), which with the code and MuJoCo's version is the key."""
     if not _enabled():
         return spec.compile()
-    doc = json.dumps([made_from, code_digest(), mujoco.__version__], sort_keys=True, default=str)
-    key = hashlib.sha256(doc.encode()).hexdigest()[:32]
+    key = model_key(made_from)
     path = cache_dir().parent / "models" / key[:2] / f"{key}.mjb"
     if path.is_file():
         try:

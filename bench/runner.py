@@ -27,7 +27,7 @@ from bench.provenance import git_commit, object_hash, package_versions
 from bench.results import (OBSERVATIONS_DIR, VIDEOS_DIR, read_trials, summarize, trial_stem, write_summary,
                            write_tables)
 from bench.scene import SceneConfig, UnsettledScene, build_scene_model
-from bench.scene_cache import model_digest, settled_scene
+from bench.scene_cache import scene_key, settled_scene
 from bench.trial import FAILURE_REASONS, TrialConfig, TrialEnv, TrialResult
 from bench.video import VIDEO_MODES, TrialVideo
 
@@ -157,7 +157,7 @@ class _ObjectTrials:
     scene_model: object = None
     env: TrialEnv | None = None
     rejected: str = ""
-    digest: str = ""  # the scene model's, for the settled-scene cache
+    scene_key: str = ""  # bench.scene_cache.scene_key: its scenes' cache key
 
 
 class _PlanByParent:
@@ -221,7 +221,7 @@ class TrialJob:
         except BenchError as exc:
             return _ObjectTrials(rejected=str(getattr(exc, "problem", exc)))
         env.on_step = self._recorder
-        return _ObjectTrials(obj, object_hash(obj), scene_model, env, digest=model_digest(scene_model))
+        return _ObjectTrials(obj, object_hash(obj), scene_model, env, scene_key=scene_key(obj, self.cfg.scene))
 
     def _skip(self, spec: ObjectSpec, pose: int, why: str, detail: str) -> UnitResult:
         seed = scene_seed(self.cfg.seed, spec.id, pose)
@@ -236,7 +236,7 @@ class TrialJob:
         seed = scene_seed(cfg.seed, spec.id, pose)
         t0 = time.perf_counter()
         try:
-            scene = settled_scene(ctx.obj, seed, cfg.scene, ctx.scene_model, ctx.digest)
+            scene = settled_scene(ctx.obj, seed, cfg.scene, ctx.scene_model, ctx.scene_key)
         except UnsettledScene as exc:  # reported and skipped: never observed in motion
             return self._skip(spec, pose, "unsettled", str(exc))
         except BenchError as exc:

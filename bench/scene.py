@@ -264,11 +264,16 @@ def settle(model: mujoco.MjModel, data: mujoco.MjData, cfg: SceneConfig, hull_po
     return settled, t
 
 
+def scene_model_inputs(obj: SimObject, cfg: SceneConfig) -> list:
+    """What the scene model (table, camera, object) is built from: its model-cache key."""
+    return ["scene", object_hash(obj), obj.spec.id, asdict(cfg)]
+
+
 def build_scene_model(obj: SimObject, cfg: SceneConfig) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
     spec = base_spec(cfg)
     add_object(spec, obj, cfg.physics)
     try:
-        model = compile_cached(spec, ["scene", object_hash(obj), obj.spec.id, asdict(cfg)])
+        model = compile_cached(spec, scene_model_inputs(obj, cfg))
     except Exception as exc:
         raise BenchError(f"{obj.spec.source}: MuJoCo cannot compile this object ({exc})".splitlines()[0]) from None
     return spec, model

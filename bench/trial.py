@@ -202,6 +202,9 @@ class TrialEnv:
         self._contact_bits[self.grip.finger_geoms[0]] |= 1
         self._contact_bits[self.grip.finger_geoms[1]] |= 2
         self._contact_bits[self.table_geom] |= 4
+        self._is_obj_list = self._is_obj.tolist()  # per-step loops index lists (faster than arrays)
+        self._is_robot_list = self._is_robot.tolist()
+        self._contact_bits_list = self._contact_bits.tolist()
         self.obj_adr = object_qpos_adr(self.model)
         self.obj_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "object")
         self._hull_points = np.concatenate(obj.hulls)
@@ -258,13 +261,13 @@ class TrialEnv:
         n = self.data.ncon
         if n == 0:
             return False, False, False, False
-        g = self.data.contact.geom[:n]
-        side = self._is_obj[g]
-        with_obj = side[:, 0] ^ side[:, 1]
-        if not with_obj.any():
-            return False, False, False, False
-        other = np.where(side[:, 0], g[:, 1], g[:, 0])[with_obj]
-        bits = int(np.bitwise_or.reduce(self._contact_bits[other]))
+        # A plain loop over the few contacts: every step of the lift and the move runs this,
+        # and numpy's per-call cost is several times the loop's here.
+        is_obj, bits_of = self._is_obj_list, self._contact_bits_list
+        bits = 0
+        for a, b in self.data.contact.geom[:n].tolist():
+            if is_obj[a] != is_obj[b]:
+                bits |= bits_of[b] if is_obj[a] else bits_of[a]
         return bool(bits & 1), bool(bits & 2), bool(bits & 4), bool(bits & 8)
 
     def robot_contact_force(self) -> tuple[float, int]:
@@ -284,19 +287,21 @@ class TrialEnv:
         return float(forces.sum()), int(robot_geom[int(np.argmax(forces))])
 
     def robot_object_depth(self) -> tuple[float, int]:
-        """The deepest robot-object contact now, and the robot geom in it."""
+        """The deepest robot-object contact now (the first, if several are as deep), and the
+        robot geom in it."""
         n = self.data.ncon
         if n == 0:
             return 0.0, -1
-        g = self.data.contact.geom[:n]
-        obj, rob = self._is_obj[g], self._is_robot[g]
-        pair = (obj[:, 0] & rob[:, 1]) | (obj[:, 1] & rob[:, 0])
-        if not pair.any():
-            return 0.0, -1
-        dist = self.data.contact.dist[:n][pair]
-        i = int(np.argmin(dist))
-        robot_geom = np.where(rob[pair, 0], g[pair, 0], g[pair, 1])[i]
-        return -float(dist[i]), int(robot_geom)
+        is_obj, is_robot = self._is_obj_list, self._is_robot_list
+        deepest, geom, dist = 0.0, -1, None
+        for i, (a, b) in enumerate(self.data.contact.geom[:n].tolist()):
+            if (is_obj[a] and is_robot[b]) or (is_obj[b] and is_robot[a]):
+                if dist is None:
+                    dist = self.data.contact.dist[:n].tolist()
+                elif dist[i] >= deepest:
+                    continue
+                deepest, geom = dist[i], (a if is_robot[a] else b)
+        return (-float(deepest), int(geom)) if dist is not None else (0.0, -1)
 
     def _geom_name(self, g: int) -> str:
         return mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}"

@@ -237,20 +237,20 @@ def test_a_cached_settled_scene_is_the_scene_settling_gives(tmp_path, monkeypatc
     from bench.objects.asset import build_object
     from bench.objects.sets import resolve_set
     from bench.scene import SceneConfig, build_scene_model, make_scene
-    from bench.scene_cache import model_digest, settled_scene
+    from bench.scene_cache import scene_key, settled_scene
 
     monkeypatch.setenv("GRASPBENCH_CACHE", str(tmp_path))
     obj = build_object(resolve_set("shapes")[0])
     cfg = SceneConfig()
     _, model = build_scene_model(obj, cfg)
     fresh = make_scene(obj, 3, cfg, model)
-    first = settled_scene(obj, 3, cfg, model, model_digest(model))  # settles and stores
+    first = settled_scene(obj, 3, cfg, model, scene_key(obj, cfg))  # settles and stores
     assert len(list((tmp_path / "scenes").rglob("*.json"))) == 1
-    again = settled_scene(obj, 3, cfg, model, model_digest(model))  # reads
+    again = settled_scene(obj, 3, cfg, model, scene_key(obj, cfg))  # reads
     for s in (first, again):
         assert s.object_pos.tobytes() == fresh.object_pos.tobytes()
         assert s.object_quat.tobytes() == fresh.object_quat.tobytes() and s.attempts == fresh.attempts
-    other = settled_scene(obj, 4, cfg, model, model_digest(model))  # another seed is another entry
+    other = settled_scene(obj, 4, cfg, model, scene_key(obj, cfg))  # another seed is another entry
     assert len(list((tmp_path / "scenes").rglob("*.json"))) == 2 and other.object_pos.tobytes() != fresh.object_pos.tobytes()
 
 

@@ -38,7 +38,7 @@ from bench.results import read_trials
 from bench.robot.gripper import JAW_SIZES
 from bench.runner import scene_seed
 from bench.scene import SceneConfig, build_scene_model
-from bench.scene_cache import model_digest, settled_scene
+from bench.scene_cache import scene_key, settled_scene
 from bench.trial import TrialConfig, TrialEnv
 
 
@@ -86,7 +86,7 @@ class _ObjectLabelling:
     cfg: DatasetConfig | None = None
     envs: dict = field(default_factory=dict)
     rejected: str = ""
-    digest: str = ""  # the scene model's, for the settled-scene cache
+    scene_key: str = ""  # bench.scene_cache.scene_key: its scenes' cache key
 
     def env(self, jaw: float) -> TrialEnv:
         if jaw not in self.envs:
@@ -101,7 +101,7 @@ def open_object(spec: ObjectSpec, cfg: DatasetConfig) -> _ObjectLabelling:
         _, scene_model = build_scene_model(obj, cfg.scene)
     except BenchError as exc:
         return _ObjectLabelling(rejected=str(getattr(exc, "problem", exc)))
-    return _ObjectLabelling(obj, scene_model, cfg, digest=model_digest(scene_model))
+    return _ObjectLabelling(obj, scene_model, cfg, scene_key=scene_key(obj, cfg.scene))
 
 
 def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path, models: _ObjectLabelling | None = None) -> dict:
@@ -111,7 +111,7 @@ def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path, models:
         raise BenchError(models.rejected)
     obj = models.obj
     seed = scene_seed(cfg.seed, spec.id, k)
-    scene = settled_scene(obj, seed, cfg.scene, models.scene_model, models.digest)
+    scene = settled_scene(obj, seed, cfg.scene, models.scene_model, models.scene_key)
     base_jaw = cfg.trial.gripper.jaw
     env = models.env(min(cfg.jaw_sizes, key=lambda j: abs(j - base_jaw)))
     env.reset(scene)

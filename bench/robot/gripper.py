@@ -139,6 +139,8 @@ class FingerDrive:
 
     def __init__(self, model: mujoco.MjModel, handles: GripperHandles, cfg: GripperConfig) -> None:
         self.model, self.h, self.cfg = model, handles, cfg
+        self._range = model.jnt_range  # a view of the model's array, kept: step() runs every step
+        self._fingers = list(zip(handles.finger_joints, handles.finger_qpos))
         self.closing = False
         self._close_from = (0.0, 0.0)  # (time, half opening) when the close began
 
@@ -166,9 +168,11 @@ class FingerDrive:
             return
         t0, half0 = self._close_from
         inner = max(0.0, half0 - self.cfg.close_speed * (float(data.time) - t0))
-        for j, adr in zip(self.h.finger_joints, self.h.finger_qpos):
-            outer = min(float(self.model.jnt_range[j][1]), max(float(data.qpos[adr]), 0.0) + RATCHET_BACKLASH)
-            self.model.jnt_range[j] = (min(inner, outer - LOCK_SLACK), outer)
+        rng, qpos = self._range, data.qpos
+        for j, adr in self._fingers:
+            outer = min(float(rng[j, 1]), max(float(qpos[adr]), 0.0) + RATCHET_BACKLASH)
+            rng[j, 0] = min(inner, outer - LOCK_SLACK)
+            rng[j, 1] = outer
 
     def release(self, data: mujoco.MjData) -> None:
         """Open fully (the only command that moves the fingers outwards)."""
