@@ -3,40 +3,19 @@
 every mesh's convex hull: 20-35 ms per model here; loading the MJB takes 3 ms).
 
 The key is what the caller built the spec from (the object's asset hash and id, the scene
-and trial configs), the source of every module under bench/ (so any code change is a new
-entry, never a stale one) and MuJoCo's version. A loaded model is the compiled one byte for
-byte (its MJB). GRASPBENCH_MODEL_CACHE=off turns it off.
+and trial configs), bench.cache.code_digest() (so any code change is a new entry, never a
+stale one) and MuJoCo's version. A loaded model is the compiled one byte for byte (its
+MJB). GRASPBENCH_MODEL_CACHE=off turns it off.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
-from pathlib import Path
 
 import mujoco
 
-from bench.objects.decompose import cache_dir
-
-_CODE: str | None = None
-
-
-def code_digest() -> str:
-    """sha256 of every bench/ source file (once per process)."""
-    global _CODE
-    if _CODE is None:
-        h = hashlib.sha256()
-        root = Path(__file__).resolve().parent
-        for path in sorted(root.rglob("*.py")):
-            h.update(str(path.relative_to(root)).encode())
-            h.update(path.read_bytes())
-        _CODE = h.hexdigest()
-    return _CODE
-
-
-def _enabled() -> bool:
-    return os.environ.get("GRASPBENCH_MODEL_CACHE", "on").lower() not in ("off", "0", "false", "no")
+from bench.cache import cache_enabled, cache_root, code_digest, write_atomic
 
 
 def model_key(made_from: list) -> str:
@@ -48,18 +27,14 @@ def model_key(made_from: list) -> str:
 def compile_cached(spec: mujoco.MjSpec, made_from: list) -> mujoco.MjModel:
     """spec.compile(), or the same model from the cache; `made_from`: everything the spec
     was built from (JSON-able), which with the code and MuJoCo's version is the key."""
-    if not _enabled():
+    if not cache_enabled("model"):
         return spec.compile()
-    key = model_key(made_from)
-    path = cache_dir().parent / "models" / key[:2] / f"{key}.mjb"
+    path = cache_root() / "models" / (key := model_key(made_from))[:2] / f"{key}.mjb"
     if path.is_file():
         try:
             return mujoco.MjModel.from_binary_path(str(path))
         except Exception:  # a corrupt entry is rebuilt
             path.unlink(missing_ok=True)
     model = spec.compile()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-    mujoco.mj_saveModel(model, str(tmp), None)
-    os.replace(tmp, path)  # atomic: two workers writing the same model write the same bytes
+    write_atomic(path, lambda tmp: mujoco.mj_saveModel(model, str(tmp), None))
     return model

@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 
 import mujoco
 import numpy as np
 
+from bench.cache import cache_enabled, cache_root, write_atomic
 from bench.model_cache import model_key
 from bench.objects.asset import SimObject
-from bench.objects.decompose import cache_dir
 from bench.scene import Scene, SceneConfig, UnsettledScene, make_scene, scene_model_inputs
 
 def scene_key(obj: SimObject, cfg: SceneConfig) -> str:
@@ -27,17 +26,13 @@ def scene_key(obj: SimObject, cfg: SceneConfig) -> str:
     return model_key(scene_model_inputs(obj, cfg))
 
 
-def _enabled() -> bool:
-    return os.environ.get("GRASPBENCH_SCENE_CACHE", "on").lower() not in ("off", "0", "false", "no")
-
-
 def settled_scene(obj: SimObject, seed: int, cfg: SceneConfig, model: mujoco.MjModel, object_key: str) -> Scene:
     """make_scene(obj, seed, cfg, model), from the cache when this exact scene was settled
     before; `object_key` is scene_key(obj, cfg)."""
-    if not _enabled():
+    if not cache_enabled("scene"):
         return make_scene(obj, seed, cfg, model)
     key = hashlib.sha256(f"{object_key}|{int(seed)}".encode()).hexdigest()[:32]
-    path = cache_dir().parent / "scenes" / key[:2] / f"{key}.json"
+    path = cache_root() / "scenes" / key[:2] / f"{key}.json"
     try:
         doc = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
@@ -53,10 +48,7 @@ def settled_scene(obj: SimObject, seed: int, cfg: SceneConfig, model: mujoco.MjM
                "settle_time": scene.settle_time, "attempts": scene.attempts}
     except UnsettledScene as exc:
         doc, scene = {"unsettled": str(exc)}, exc
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(doc))
-    os.replace(tmp, path)  # atomic: workers settling the same scene write the same bytes
+    write_atomic(path, lambda tmp: tmp.write_text(json.dumps(doc)))
     if isinstance(scene, UnsettledScene):
         raise scene
     return scene

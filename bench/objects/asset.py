@@ -11,7 +11,7 @@ import trimesh
 
 from bench.errors import MeshError
 from bench.objects.decompose import DecompConfig, Decomposition, decompose
-from bench.objects.mesh_io import load_mesh
+from bench.objects.mesh_cache import load_mesh_cached
 from bench.objects.normalize import (SIZING_PROFILES, MassProperties, NormalizeConfig, check_size, mass_properties,
                                     unitless_scale)
 from bench.objects.sets import ObjectSpec
@@ -65,7 +65,7 @@ def _load(spec: ObjectSpec):
             raise MeshError(spec.source, "unknown procedural shape")
         mesh = SHAPES[name]()
         return mesh, None, []
-    loaded = load_mesh(spec.source, scale=spec.scale, split_pieces=spec.convex_pieces)
+    loaded = load_mesh_cached(spec.source, scale=spec.scale, split_pieces=spec.convex_pieces)
     return loaded.mesh, loaded.pieces, loaded.repairs
 
 

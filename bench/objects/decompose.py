@@ -20,6 +20,8 @@ import numpy as np
 import trimesh
 from tqdm import tqdm
 
+from bench.cache import cache_root
+
 
 @dataclass(frozen=True)
 class DecompConfig:
@@ -46,8 +48,7 @@ class Decomposition:
 
 
 def cache_dir() -> Path:
-    root = os.environ.get("GRASPBENCH_CACHE") or os.path.join(Path.home(), ".cache", "graspbench")
-    return Path(root) / "coacd"
+    return cache_root() / "coacd"
 
 
 def cache_key(mesh: trimesh.Trimesh, cfg: DecompConfig) -> str:
