@@ -164,6 +164,9 @@ class _Failure(Exception):
         self.reason, self.detail = reason, detail
 
 
+_array_min = np.minimum.reduce  # ndarray.min without its Python wrapper (a call every step)
+
+
 def smoothstep(s: float) -> float:
     return s * s * (3 - 2 * s)
 
@@ -316,7 +319,7 @@ class TrialEnv:
         if n == 0:
             return
         dist = self.data.contact.dist[:n]
-        pen = -float(dist.min())
+        pen = -float(_array_min(dist))
         if pen > self._max_pen:
             self._max_pen = pen
             if pen > self.cfg.max_penetration:
@@ -339,12 +342,13 @@ class TrialEnv:
         x = s * (len(path) - 1)
         i = np.minimum(x.astype(np.int64), len(path) - 2)
         goals = path[i] + (x - i)[:, None] * (path[i + 1] - path[i])
-        model, data = self.model, self.data
-        apply, drive_step, check = self.robot.apply, self.drive.step, self._check_penetration
-        for k in range(steps):
-            apply(data, goals[k])
-            mujoco.mj_step(model, data)
-            drive_step(data)
+        model, data, drive = self.model, self.data, self.drive
+        apply, check, step = self.robot.apply, self._check_penetration, mujoco.mj_step
+        for goal in goals:
+            apply(data, goal)
+            step(model, data)
+            if drive.closing:
+                drive.step(data)
             self.sim_time += dt
             check()
             if self.on_step is not None:
