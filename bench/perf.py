@@ -1,16 +1,18 @@
 """`make perf`: the harness against its physics limit, on this machine, in one run.
 
-    python -m bench.perf [--limit 20] [--poses 5] [--memory-trials 5000] [--out results/perf]
+    python -m bench.perf [--limit 0] [--poses 5] [--memory-trials 5000] [--out results/baselines/perf]
 
 Writes OUT/perf.json and OUT/perf.md (the README quotes the table). Measured:
 - physics limit: the trial phases' own mj_step calls, recorded during a run and replayed
   alone (same models, same start states, same controls: the replay ends in the same states),
   as trials per minute on one core;
 - end to end: `bench run` with `centroid` and 1 worker (observations saved, as by default),
-  wall clock from start to summary, and its ratio to the physics limit; the same with 2
-  workers, and the speed-up;
-- labelling: `bench dataset` candidates per minute with 1 worker, against the same
-  labelling trials' physics alone;
+  wall clock from start to summary (worker start-up included), and its ratio to the physics
+  limit; the same with 2 workers, and the speed-up. These runs find the scenes, models and
+  meshes cached by the run before them (as every run after a machine's first does); the
+  first run on an empty cache is measured too;
+- labelling: `bench dataset` candidates per minute with 1 worker (`make data`'s settings,
+  caches filled as above), against the same labelling trials' physics alone;
 - memory: each worker's resident memory over a long run (timings.jsonl records it per
   trial): the peak against the level after its first 5% of trials;
 - planning: the median latency of every shipped policy on one thread (as in a worker).
@@ -127,10 +129,30 @@ def _trials(out: Path) -> int:
     return sum(1 for r in read_trials(out / "trials.jsonl") if "skipped" not in r)
 
 
+@contextmanager
+def empty_cache() -> Iterator[None]:
+    """An empty cache root (no settled scenes, compiled models or loaded meshes) for this
+    process and its workers; the YCB decompositions ship in assets/, so CoACD never runs."""
+    old = os.environ.get("GRASPBENCH_CACHE")
+    with TemporaryDirectory() as tmp:
+        os.environ["GRASPBENCH_CACHE"] = tmp
+        try:
+            yield
+        finally:
+            if old is None:
+                del os.environ["GRASPBENCH_CACHE"]
+            else:
+                os.environ["GRASPBENCH_CACHE"] = old
+
+
 def benchmark_rates(robot: str, limit: int, poses: int) -> dict:
     cfg = RunConfig(policy="centroid", objects="ycb", poses=poses, limit=limit, robot=robot)
     with TemporaryDirectory() as tmp:
-        with recording() as tape:
+        with empty_cache():  # a first run on a machine: every scene settled, every model compiled
+            t0 = time.perf_counter()
+            run_benchmark(cfg, Path(tmp) / "cold", show_progress=False, execution=ExecConfig(workers=1))
+            cold_wall = time.perf_counter() - t0
+        with recording() as tape:  # this run fills the caches the runs below use, as any earlier run would
             run_benchmark(cfg, Path(tmp) / "rec", show_progress=False, save_observations=False)
         n = _trials(Path(tmp) / "rec")
         physics_s, exact, steps = replay(tape)
@@ -147,9 +169,11 @@ def benchmark_rates(robot: str, limit: int, poses: int) -> dict:
     return {"trials": n, "physics_steps_per_trial": round(steps / n), "replay_exact": round(exact, 4),
             "physics_limit_trials_per_min": round(limit_rate), "end_to_end_trials_per_min_1_worker": round(e2e),
             "end_to_end_vs_limit": round(e2e / limit_rate, 3),
+            "first_run_trials_per_min_1_worker": round(60 * n / cold_wall),
+            "first_run_vs_limit": round(60 * n / cold_wall / limit_rate, 3),
             "end_to_end_trials_per_min_2_workers": round(60 * n / walls[2]),
             "speedup_1_to_2_workers": round(walls[1] / walls[2], 2), "same_files_1_and_2_workers": files[1] == files[2],
-            "wall_s": {str(k): round(v, 1) for k, v in walls.items()},
+            "wall_s": {"first_run": round(cold_wall, 1), **{str(k): round(v, 1) for k, v in walls.items()}},
             "mean_ms_per_trial": {k: round(1000 * v, 1) for k, v in means.items()}}
 
 
@@ -210,6 +234,8 @@ def markdown(doc: dict) -> str:
                  f"{r['physics_limit_trials_per_min']:,} trials/min | |",
                  f"| `bench run` centroid, {robot}, 1 worker | {r['end_to_end_trials_per_min_1_worker']:,} trials/min "
                  f"= **{100 * r['end_to_end_vs_limit']:.0f}%** of the limit | >= 70% |",
+                 f"| the same, first run on a machine (empty cache) | "
+                 f"{r['first_run_trials_per_min_1_worker']:,} trials/min = {100 * r['first_run_vs_limit']:.0f}% | |",
                  f"| the same, 2 workers | {r['end_to_end_trials_per_min_2_workers']:,} trials/min, "
                  f"**{r['speedup_1_to_2_workers']:.2f}x** | >= 1.8x |"]
     rows += [f"| labelling, 1 worker | {lab['candidates_per_min_1_worker']:,} candidates/min = "
