@@ -46,8 +46,11 @@ bench: setup
 assets: setup
 	$(BIN)/bench assets --objects ycb --workers 2
 
+# The harness against its physics limit (about 20 min on 2 cores): results/baselines/perf/perf.{json,md},
+# quoted by the README's Performance table.
 perf: setup
 	$(BIN)/python -m bench.perf
+	$(BIN)/python -m bench.tables --readme README.md
 
 # The learned policies' training data: 400 `random` objects x 2 scenes, 48 labelled candidates each.
 data: setup

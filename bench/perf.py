@@ -210,12 +210,22 @@ def memory_growth(trials: int, workers: int) -> dict:
     by_worker: dict[int, list[tuple[int, float]]] = defaultdict(list)
     for r in rows:  # timings.jsonl is in canonical order: put each worker's back in its own order
         by_worker[r["worker_pid"]].append((r["worker_unit"], r["rss_mb"]))
+    objects_of = {(r["worker_pid"], r["worker_unit"]): r["object"] for r in rows}
     per_worker = []
-    for series in by_worker.values():
-        rss = [m for _, m in sorted(series)]
+    for pid, series in by_worker.items():
+        ordered = sorted(series)
+        rss = [m for _, m in ordered]
         warm = rss[: max(1, len(rss) // 20)]
-        per_worker.append({"trials": len(rss), "after_first_5pct_mb": max(warm), "peak_mb": max(rss),
-                           "growth": round(max(rss) / max(warm) - 1, 4)})
+        half = len(rss) // 2
+        # Within one object (its poses, models reused): a leak per trial would show here.
+        spans: dict[str, list[float]] = defaultdict(list)
+        for unit, m in ordered:
+            spans[objects_of[(pid, unit)]].append(m)
+        within = max(v[-1] - v[0] for v in spans.values())
+        per_worker.append({"trials": len(rss), "objects": len(spans), "after_first_5pct_mb": max(warm),
+                           "peak_mb": max(rss), "growth": round(max(rss) / max(warm) - 1, 4),
+                           "peak_second_half_vs_first_half": round(max(rss[half:]) / max(rss[:half]) - 1, 4),
+                           "largest_growth_within_an_object_mb": round(within, 1)})
     return {"trials": len(rows), "workers": len(per_worker), "wall_s": round(wall, 1), "per_worker": per_worker,
             "max_growth": max(w["growth"] for w in per_worker)}
 
@@ -243,7 +253,10 @@ def markdown(doc: dict) -> str:
              f"({lab['physics_limit_candidates_per_min']:,}) | >= 70% |",
              f"| memory over {mem['trials']:,} trials, {mem['workers']} workers | peak "
              f"{max(w['peak_mb'] for w in mem['per_worker']):.0f} MB per worker, growth "
-             f"**{100 * mem['max_growth']:.1f}%** | < 10% |"]
+             f"**{100 * mem['max_growth']:.1f}%** | < 10% |",
+             "| the same: second half's peak vs the first half's; largest rise within one object's poses | "
+             f"{100 * max(w['peak_second_half_vs_first_half'] for w in mem['per_worker']):+.1f}%; "
+             f"{max(w['largest_growth_within_an_object_mb'] for w in mem['per_worker']):.1f} MB | |"]
     rows.append("| planning, median, 1 thread | " + ", ".join(f"{p} {ms:.1f} ms" for p, ms in doc["planning_ms"].items())
                 + " | |")
     return "\n".join(rows) + "\n"
@@ -258,7 +271,18 @@ def main() -> None:
     parser.add_argument("--memory-trials", type=int, default=5000)
     parser.add_argument("--plan-observations", type=int, default=30)
     parser.add_argument("--out", default="results/baselines/perf")
+    parser.add_argument("--only", choices=["memory"], default=None,
+                        help="re-measure one part, keeping the others in OUT/perf.json")
     args = parser.parse_args()
+    out = Path(args.out)
+    if args.only == "memory":
+        doc = json.loads((out / "perf.json").read_text())
+        doc["memory"] = memory_growth(args.memory_trials, workers=2)
+        doc["memory"]["git_commit"] = git_commit()
+        (out / "perf.json").write_text(json.dumps(doc, indent=1) + "\n")
+        (out / "perf.md").write_text(markdown(doc))
+        print(markdown(doc))
+        return
     doc = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
                        "mujoco": mujoco.__version__}, "git_commit": git_commit(), "args": vars(args)}
     doc["benchmark"] = {robot: benchmark_rates(robot, args.limit, args.poses) for robot in ("floating", "ur5")}
@@ -267,7 +291,6 @@ def main() -> None:
     print(json.dumps(doc["labelling"], indent=1), flush=True)
     doc["planning_ms"] = planning_latency(args.plan_observations)
     doc["memory"] = memory_growth(args.memory_trials, workers=2)
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "perf.json").write_text(json.dumps(doc, indent=1) + "\n")
     (out / "perf.md").write_text(markdown(doc))

@@ -95,7 +95,7 @@ def _tree(root: Path) -> dict[str, bytes]:
 
 def test_resume_after_a_kill_gives_the_same_files(dataset, tmp_path):
     cmd = [sys.executable, "-m", "bench", "dataset", "--objects", "shapes", "--scenes-per-object", "2", "--limit", "3",
-           "--candidates", "16", "--workers", "1", "--out", str(tmp_path / "killed")]
+           "--candidates", "16", "--workers", "2", "--out", str(tmp_path / "killed")]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     scenes = tmp_path / "killed" / "scenes.jsonl"
     deadline = time.time() + 120

@@ -48,8 +48,10 @@ def ask_parent(payload: Any) -> Any:
 
 
 def _trim_heap() -> None:
-    """Give the memory freed by the last object's models back to the OS (glibc): without it,
-    a worker's resident memory grew by half over 2,000 trials, from heap fragmentation."""
+    """Give the memory freed by the last object's models back to the OS (glibc's
+    malloc_trim): without it, a worker's resident memory grew by half over 2,000 trials,
+    from heap fragmentation. (gc.collect() here as well gained little and costs 90 ms with
+    torch loaded.)"""
     try:
         ctypes.CDLL("libc.so.6").malloc_trim(0)
     except (OSError, AttributeError):

@@ -149,11 +149,14 @@ def execute(job: Job, tasks: Sequence[Task], cfg: ExecConfig,
                         bar.update(1)
                     continue
                 if outcome.kind == "dead":
-                    early_deaths += not any_result
-                    if early_deaths > 2 * n + 1:
-                        raise BenchError(f"workers die before finishing any unit: {outcome.detail}")
                     workers[wid] = backend.spawn(wid)
                     stats.replaced_workers += 1
+                    if not any_result:  # a worker that cannot start says nothing of the unit: no record
+                        early_deaths += 1
+                        if early_deaths > 2 * n + 1:
+                            raise BenchError(f"workers die before finishing any unit: {outcome.detail}")
+                        give_back(wid, task, unit)
+                        continue
                 failed(wid, task, unit, outcome.detail)
             if bar is not None:
                 bar.set_postfix_str(_postfix(n, len(in_flight), stats), refresh=False)
