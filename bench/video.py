@@ -39,9 +39,11 @@ class TrialVideo:
         import imageio.v2 as imageio
 
         path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.stem}.tmp{path.suffix}")  # renamed when complete: a killed worker leaves no half clip
         # macro_block_size 8: 320 x 240 is a multiple, so ffmpeg does not resize the frames
-        with imageio.get_writer(path, fps=self.fps, codec="libx264", quality=6, macro_block_size=8,
+        with imageio.get_writer(tmp, fps=self.fps, codec="libx264", quality=6, macro_block_size=8,
                                 ffmpeg_log_level="error") as writer:
             for frame in self.frames:
                 writer.append_data(frame)
+        tmp.replace(path)
         return path
