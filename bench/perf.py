@@ -227,7 +227,44 @@ def memory_growth(trials: int, workers: int) -> dict:
                            "peak_second_half_vs_first_half": round(max(rss[half:]) / max(rss[:half]) - 1, 4),
                            "largest_growth_within_an_object_mb": round(within, 1)})
     return {"trials": len(rows), "workers": len(per_worker), "wall_s": round(wall, 1), "per_worker": per_worker,
-            "max_growth": max(w["growth"] for w in per_worker)}
+            "max_growth": max(w["growth"] for w in per_worker),
+            "same_39_objects_3_passes_rss_mb": object_churn(39, 3)}
+
+
+def _churn(n_objects: int, passes: int) -> list[float]:
+    """In a fresh process: build, compile, settle and render the first n YCB objects, one
+    after another and `passes` times over, as a worker meets objects; RSS after each pass."""
+    from bench.execution.backends import _trim_heap
+    from bench.objects.asset import build_object
+    from bench.objects.sets import resolve_set
+    from bench.runner import resident_mb, scene_seed
+    from bench.scene import SceneConfig, UnsettledScene, build_scene_model
+    from bench.scene_cache import scene_key, settled_scene
+    from bench.trial import TrialConfig, TrialEnv
+
+    cfg, out = SceneConfig(), []
+    for _ in range(passes):
+        for spec in resolve_set("ycb")[:n_objects]:
+            _trim_heap()  # as a worker does between objects
+            obj = build_object(spec)
+            _, model = build_scene_model(obj, cfg)
+            env = TrialEnv(obj, cfg, TrialConfig(robot="floating"), alone_model=model)
+            for k in range(5):
+                try:
+                    env.reset(settled_scene(obj, scene_seed(0, spec.id, k), cfg, model, scene_key(obj, cfg)))
+                    env.observe()
+                    break
+                except UnsettledScene:
+                    continue
+        out.append(resident_mb())
+    return out
+
+
+def object_churn(n_objects: int = 39, passes: int = 3) -> list[float]:
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(1) as pool:
+        return pool.apply(_churn, (n_objects, passes))
 
 
 def planning_latency(n: int) -> dict:
@@ -256,7 +293,9 @@ def markdown(doc: dict) -> str:
              f"**{100 * mem['max_growth']:.1f}%** | < 10% |",
              "| the same: second half's peak vs the first half's; largest rise within one object's poses | "
              f"{100 * max(w['peak_second_half_vs_first_half'] for w in mem['per_worker']):+.1f}%; "
-             f"{max(w['largest_growth_within_an_object_mb'] for w in mem['per_worker']):.1f} MB | |"]
+             f"{max(w['largest_growth_within_an_object_mb'] for w in mem['per_worker']):.1f} MB | |",
+             "| one process meeting the same 39 objects 3 times (built, compiled, settled, rendered): RSS after each "
+             "pass | " + " / ".join(f"{m:.0f}" for m in mem["same_39_objects_3_passes_rss_mb"]) + " MB | |"]
     rows.append("| planning, median, 1 thread | " + ", ".join(f"{p} {ms:.1f} ms" for p, ms in doc["planning_ms"].items())
                 + " | |")
     return "\n".join(rows) + "\n"
