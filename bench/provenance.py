@@ -40,7 +40,10 @@ def git_commit() -> str:
 
 def object_hash(obj) -> str:
     """sha256 (16 hex digits) of what the simulation uses of an object (a bench.objects
-    SimObject): the normalised mesh, the collision hulls, the mass and inertia."""
+    SimObject): the normalised mesh, the collision hulls, the mass and inertia. Kept on the
+    object: the model and scene caches and the trial record all ask for it."""
+    if getattr(obj, "_asset_hash", None):
+        return obj._asset_hash
     h = hashlib.sha256()
     # Vertices at float32, the precision MuJoCo stores meshes in (and the decomposition cache
     # keeps), so a freshly computed and a cached decomposition hash alike.
@@ -51,7 +54,8 @@ def object_hash(obj) -> str:
     h.update(np.ascontiguousarray(np.asarray(obj.mesh.faces, np.int64)).tobytes())
     m = obj.mass
     h.update(np.asarray([m.mass, *m.com, *m.inertia, *m.iquat], np.float64).tobytes())
-    return h.hexdigest()[:16]
+    obj._asset_hash = h.hexdigest()[:16]
+    return obj._asset_hash
 
 
 def objects_hash(hashes: dict[str, str]) -> str:

@@ -14,6 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from bench.cache import write_atomic
 from bench.errors import BenchError
 from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
 from bench.execution.backends import ask_parent
@@ -127,10 +128,8 @@ def save_observation(obs: Observation, folder: Path, name: str) -> None:
     """The trial's observation as a JPEG (quality 90, ~6 KB at 320 px), for reports: they
     draw the executed grasp on it without the simulator. Output only; trials never read it.
     Written under a temporary name, so a killed worker never leaves half a file."""
-    folder.mkdir(exist_ok=True)
-    tmp = folder / f"{name}.tmp.jpg"
-    cv2.imwrite(str(tmp), cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
-    os.replace(tmp, folder / f"{name}.jpg")
+    write_atomic(folder / f"{name}.jpg", lambda tmp: cv2.imwrite(str(tmp), cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR),
+                                                                 [cv2.IMWRITE_JPEG_QUALITY, 90]))
 
 
 def resident_mb() -> float:
@@ -265,13 +264,15 @@ class TrialJob:
         return UnitResult(record, {"timings": timings, "worker_pid": os.getpid(), "worker_unit": self._units_run,
                                    "rss_mb": resident_mb()})
 
+    def hold_policy(self, policy) -> None:
+        """In the parent: the policy serve() plans with (the one run_benchmark loaded)."""
+        self._served = policy
+        single_thread_torch()  # as in a worker (on a GPU it changes nothing)
+        self.planner_stats = PlannerStats()
+
     def serve(self, payloads: list[tuple[int | None, PolicyInput]]) -> list[tuple[str, object]]:
         """In the parent: plans for the workers' (seed, input) requests, in one batch when
         the policy has plan_batch; an exception is returned for its trial's policy_error."""
-        if getattr(self, "_served", None) is None:
-            self._served = load_policy(self.cfg.policy, self.cfg.policy_options)
-            single_thread_torch()  # as in a worker (on a GPU it changes nothing)
-            self.planner_stats = PlannerStats()
         policy, stats = self._served, self.planner_stats
         stats.requests += len(payloads)
         stats.batches += 1
@@ -329,9 +330,13 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_ob
     config_doc = json.loads(json.dumps(asdict(cfg)))
     folder = RunFolder(out, config_doc, _identity, records="trials.jsonl", extras="timings.jsonl")
     finished = folder.open()
+    for stale in [*out.glob(f"{OBSERVATIONS_DIR}/*.tmp.jpg"), *out.glob(f"{VIDEOS_DIR}/*.tmp.mp4")]:
+        stale.unlink()  # half-written by a worker that was killed (bench.cache.write_atomic's names)
     if shared_planner and execution.backend != "local":
         raise BenchError("--shared-planner needs --backend local (the parent must reach its workers)")
     job = TrialJob(cfg, out, save_observations, video, shared_planner)
+    if shared_planner:
+        job.hold_policy(policy)
     tasks = [Task(s.id, s, tuple(k for k in range(cfg.poses) if (s.id, k) not in finished)) for s in specs]
     order = [(s.id, k) for s in specs for k in range(cfg.poses)]
     bar = progress_bar(len(order), len(order) - sum(len(t.units) for t in tasks), job.name, "trial", show_progress)
@@ -360,8 +365,7 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_ob
     write_timings(out, order, {"wall_s": round(wall, 2), "trials_run": stats.units, "retried": stats.retried,
                                "crashed": stats.crashed, "replaced_workers": stats.replaced_workers,
                                "execution": execution.describe(),
-                               "shared_planner": asdict(job.planner_stats) if shared_planner and
-                               getattr(job, "planner_stats", None) else None})
+                               "shared_planner": asdict(job.planner_stats) if shared_planner else None})
     return summary
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.cache import write_atomic
 from bench.render import shared_renderer
 from bench.scene import SIDE_CAMERA
 
@@ -38,12 +39,12 @@ class TrialVideo:
     def write(self, path: Path) -> Path:
         import imageio.v2 as imageio
 
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f"{path.stem}.tmp{path.suffix}")  # renamed when complete: a killed worker leaves no half clip
-        # macro_block_size 8: 320 x 240 is a multiple, so ffmpeg does not resize the frames
-        with imageio.get_writer(tmp, fps=self.fps, codec="libx264", quality=6, macro_block_size=8,
-                                ffmpeg_log_level="error") as writer:
-            for frame in self.frames:
-                writer.append_data(frame)
-        tmp.replace(path)
+        def encode(tmp: Path) -> None:
+            # macro_block_size 8: 320 x 240 is a multiple, so ffmpeg does not resize the frames
+            with imageio.get_writer(tmp, fps=self.fps, codec="libx264", quality=6, macro_block_size=8,
+                                    ffmpeg_log_level="error") as writer:
+                for frame in self.frames:
+                    writer.append_data(frame)
+
+        write_atomic(path, encode)  # a killed worker leaves no half clip
         return path

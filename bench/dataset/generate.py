@@ -17,8 +17,6 @@ line is in scenes.jsonl, and a rerun redoes only what is missing.
 from __future__ import annotations
 
 import json
-import os
-import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -27,6 +25,7 @@ import cv2
 import numpy as np
 from bench.dataset.sampler import SamplerConfig, sample_candidates
 from bench.dataset.splits import make_splits
+from bench.cache import write_atomic as _write_atomic
 from bench.errors import BenchError
 from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
 from bench.grasp import Rectangle
@@ -60,12 +59,6 @@ class DatasetConfig:
     scene: SceneConfig = field(default_factory=SceneConfig)
     trial: TrialConfig = field(default_factory=labelling_trial)
     jaw_sizes: tuple[float, ...] = JAW_SIZES
-
-
-def _write_atomic(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".tmp" + path.suffix)
-    write(tmp)
-    os.replace(tmp, path)
 
 
 def _rounded(r: Rectangle) -> Rectangle:

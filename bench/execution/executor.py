@@ -159,13 +159,13 @@ def execute(job: Job, tasks: Sequence[Task], cfg: ExecConfig,
                         continue
                 failed(wid, task, unit, outcome.detail)
             if bar is not None:
-                bar.set_postfix_str(_postfix(n, len(in_flight), stats), refresh=False)
+                bar.set_postfix_str(_postfix(n, stats), refresh=False)
     finally:
         backend.shutdown()
     return stats
 
 
-def _postfix(n: int, busy: int, stats: ExecStats) -> str:
+def _postfix(n: int, stats: ExecStats) -> str:
     parts = [f"{n} worker{'s' if n > 1 else ''}"]
     if stats.retried:
         parts.append(f"retried {stats.retried}")

@@ -13,11 +13,11 @@ finished in.
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Callable, Hashable, Iterable
 from pathlib import Path
 from typing import IO
 
+from bench.cache import write_atomic
 from bench.errors import BenchError
 from bench.results import read_trials
 
@@ -41,10 +41,7 @@ def unit_key(record: dict) -> UnitKey:
 
 
 def write_lines_atomic(path: Path, rows: Iterable[dict]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w") as fh:
-        fh.writelines(json.dumps(r) + "\n" for r in rows)
-    os.replace(tmp, path)
+    write_atomic(path, lambda tmp: tmp.write_text("".join(json.dumps(r) + "\n" for r in rows)))
 
 
 class RunFolder:
