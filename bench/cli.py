@@ -220,8 +220,8 @@ def _add_units(p: argparse.ArgumentParser) -> None:
                         "8-90 cm, the default for folders; graspable: 8-30 cm); default: the folder's graspbench.toml")
 
 
-def _add_execution(p: argparse.ArgumentParser, workers_default: int | None = None) -> None:
-    p.add_argument("--workers", type=int, default=workers_default or os.cpu_count() or 1,
+def _add_execution(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="worker processes (default: one per core); 0: in this process, unprotected. "
                         "The files are the same for any number")
     p.add_argument("--backend", default="local", choices=["local", "ray"],
