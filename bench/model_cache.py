@@ -14,8 +14,9 @@ import hashlib
 import json
 
 import mujoco
+import numpy as np
 
-from bench.cache import cache_enabled, cache_root, code_digest, write_atomic
+from bench.cache import cache_enabled, cache_root, code_digest, discard_entry, read_entry, write_entry
 
 
 def model_key(made_from: list) -> str:
@@ -30,11 +31,18 @@ def compile_cached(spec: mujoco.MjSpec, made_from: list) -> mujoco.MjModel:
     if not cache_enabled("model"):
         return spec.compile()
     path = cache_root() / "models" / (key := model_key(made_from))[:2] / f"{key}.mjb"
-    if path.is_file():
+    data = read_entry(path, key)
+    if data is not None:
         try:
-            return mujoco.MjModel.from_binary_path(str(path))
-        except Exception:  # a corrupt entry is rebuilt
-            path.unlink(missing_ok=True)
+            return _from_mjb(data)
+        except Exception as exc:
+            discard_entry(path, f"not a MuJoCo model ({type(exc).__name__})")
     model = spec.compile()
-    write_atomic(path, lambda tmp: mujoco.mj_saveModel(model, str(tmp), None))
+    buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, buf)
+    write_entry(path, key, buf.tobytes())
     return model
+
+
+def _from_mjb(data: bytes) -> mujoco.MjModel:
+    return mujoco.MjModel.from_binary_path("model.mjb", {"model.mjb": data})

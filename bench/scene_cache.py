@@ -16,7 +16,7 @@ import json
 import mujoco
 import numpy as np
 
-from bench.cache import cache_enabled, cache_root, write_atomic
+from bench.cache import cache_enabled, cache_root, discard_entry, read_entry, write_entry
 from bench.model_cache import model_key
 from bench.objects.asset import SimObject
 from bench.scene import Scene, SceneConfig, UnsettledScene, make_scene, scene_model_inputs
@@ -33,22 +33,30 @@ def settled_scene(obj: SimObject, seed: int, cfg: SceneConfig, model: mujoco.MjM
         return make_scene(obj, seed, cfg, model)
     key = hashlib.sha256(f"{object_key}|{int(seed)}".encode()).hexdigest()[:32]
     path = cache_root() / "scenes" / key[:2] / f"{key}.json"
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
-        doc = None
-    if doc is not None:
-        if "unsettled" in doc:
-            raise UnsettledScene(doc["unsettled"])
-        return Scene(obj=obj, seed=seed, object_pos=np.array(doc["pos"]), object_quat=np.array(doc["quat"]),
-                     settled=doc["settled"], settle_time=doc["settle_time"], attempts=doc["attempts"], config=cfg)
+    data = read_entry(path, key)
+    if data is not None:
+        try:
+            return _scene_from(json.loads(data), obj, seed, cfg)
+        except (ValueError, KeyError, TypeError) as exc:
+            discard_entry(path, f"not a settled scene ({type(exc).__name__})")
     try:
         scene = make_scene(obj, seed, cfg, model)
         doc = {"pos": scene.object_pos.tolist(), "quat": scene.object_quat.tolist(), "settled": scene.settled,
                "settle_time": scene.settle_time, "attempts": scene.attempts}
     except UnsettledScene as exc:
         doc, scene = {"unsettled": str(exc)}, exc
-    write_atomic(path, lambda tmp: tmp.write_text(json.dumps(doc)))
+    write_entry(path, key, json.dumps(doc).encode())
     if isinstance(scene, UnsettledScene):
         raise scene
     return scene
+
+
+def _scene_from(doc: dict, obj: SimObject, seed: int, cfg: SceneConfig) -> Scene:
+    """The stored outcome (JSON floats round-trip exactly); UnsettledScene if it never came to rest."""
+    if "unsettled" in doc:
+        raise UnsettledScene(str(doc["unsettled"]))
+    pos, quat = np.array(doc["pos"], dtype=float), np.array(doc["quat"], dtype=float)
+    if pos.shape != (3,) or quat.shape != (4,):
+        raise ValueError("pose of the wrong shape")
+    return Scene(obj=obj, seed=seed, object_pos=pos, object_quat=quat, settled=doc["settled"],
+                 settle_time=doc["settle_time"], attempts=doc["attempts"], config=cfg)

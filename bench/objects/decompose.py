@@ -1,17 +1,27 @@
 """Convex decomposition with CoACD, cached on disk by content + parameters + version.
 
-CoACD runs in a child process so that a hang or crash cannot take the harness down: after
-`timeout_s`, or on any CoACD error, the object falls back to its single convex hull (cheap,
-always valid, too fat for concave objects) and the fallback is recorded with the object.
+CoACD runs in a child process of its own (bench/objects/coacd_child.py, started with
+subprocess), so that a hang or crash cannot take the harness down, and so that it runs the
+same from the main process, a local worker (a daemonic process, which multiprocessing
+forbids to have children) or a Ray actor. After `timeout_s`, or on any CoACD error, the
+object falls back to its single convex hull (cheap, always valid, too fat for concave
+objects) and the fallback is recorded with the object.
+
+Processes that need the same decomposition at once (two workers, two objects made of the
+same mesh) take a lock on its cache entry: the first runs CoACD and stores the hulls, the
+others wait and read them. Whether computed or read, the hulls are the stored ones (float32
+vertices), so a cold and a warm cache give the same object.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
-import multiprocessing as mp
 import os
+import subprocess
 import sys
+import tempfile
 from dataclasses import asdict, dataclass
 from importlib.metadata import version
 from pathlib import Path
@@ -20,7 +30,9 @@ import numpy as np
 import trimesh
 from tqdm import tqdm
 
-from bench.cache import cache_root
+from bench.cache import cache_root, discard_entry, entry_lock, read_entry, warn, write_atomic, write_entry
+
+CHILD = Path(__file__).with_name("coacd_child.py")
 
 
 @dataclass(frozen=True)
@@ -39,6 +51,9 @@ class DecompConfig:
     seed: int = 0
     timeout_s: float = 300.0
 
+    def coacd_params(self) -> dict:
+        return {k: v for k, v in asdict(self).items() if k != "timeout_s"}
+
 
 @dataclass
 class Decomposition:
@@ -55,83 +70,109 @@ def cache_key(mesh: trimesh.Trimesh, cfg: DecompConfig) -> str:
     h = hashlib.sha256()
     h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
     h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
-    params = {k: v for k, v in asdict(cfg).items() if k != "timeout_s"}
-    h.update(json.dumps(params, sort_keys=True).encode())
+    h.update(json.dumps(cfg.coacd_params(), sort_keys=True).encode())
     h.update(version("coacd").encode())
     return h.hexdigest()[:32]
 
 
-def save_hulls(path: Path, dec: Decomposition) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
+def hulls_bytes(dec: Decomposition) -> bytes:
+    """The stored form of a decomposition (an .npz): float32 vertices, hull sizes, method, note."""
+    buf = io.BytesIO()
     counts = np.array([len(h) for h in dec.hulls], dtype=np.int64)
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, vertices=np.concatenate(dec.hulls).astype(np.float32), counts=counts,
+    np.savez_compressed(buf, vertices=np.concatenate(dec.hulls).astype(np.float32), counts=counts,
                         method=np.array(dec.method), note=np.array(dec.note))
-    os.replace(tmp, path)  # atomic: an interrupted write never leaves a half file
+    return buf.getvalue()
+
+
+def hulls_from_bytes(data: bytes) -> Decomposition:
+    """Decode hulls_bytes(); ValueError when the arrays do not make a decomposition."""
+    with np.load(io.BytesIO(data)) as z:
+        vertices, counts = z["vertices"], z["counts"]
+        method, note = str(z["method"]), str(z["note"])
+    if counts.ndim != 1 or len(counts) == 0 or (counts < 4).any() or int(counts.sum()) != len(vertices) \
+            or vertices.ndim != 2 or vertices.shape[1] != 3 or not np.isfinite(vertices).all():
+        raise ValueError("its arrays do not make a set of convex hulls")
+    hulls = [h.astype(np.float64) for h in np.split(vertices, np.cumsum(counts)[:-1])]
+    return Decomposition(hulls=hulls, method=method, note=note)
+
+
+def save_hulls(path: Path, dec: Decomposition) -> None:
+    """A shipped decomposition (assets/decompositions): a plain .npz, written atomically."""
+    data = hulls_bytes(dec)
+    write_atomic(path, lambda tmp: tmp.write_bytes(data))
 
 
 def load_hulls(path: Path) -> Decomposition:
-    with np.load(path) as z:
-        splits = np.cumsum(z["counts"])[:-1]
-        hulls = [h.astype(np.float64) for h in np.split(z["vertices"], splits)]
-        return Decomposition(hulls=hulls, method=str(z["method"]), note=str(z["note"]))
-
-
-def _coacd_child(vertices: np.ndarray, faces: np.ndarray, cfg: DecompConfig, conn) -> None:
-    try:
-        import coacd
-
-        coacd.set_log_level("error")
-        params = {k: v for k, v in asdict(cfg).items() if k != "timeout_s"}
-        parts = coacd.run_coacd(coacd.Mesh(vertices, faces), **params)
-        conn.send(("ok", [np.asarray(v, dtype=np.float64) for v, _ in parts]))
-    except BaseException as exc:  # report, never hang the parent
-        conn.send(("error", f"{type(exc).__name__}: {exc}"))
-    finally:
-        conn.close()
+    return hulls_from_bytes(Path(path).read_bytes())
 
 
 def run_coacd(mesh: trimesh.Trimesh, cfg: DecompConfig) -> Decomposition:
-    ctx = mp.get_context("fork")
-    parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_coacd_child, args=(mesh.vertices, mesh.faces, cfg, child), daemon=True)
-    proc.start()
-    child.close()
-    status, payload = "error", "no result"
-    if parent.poll(cfg.timeout_s):
+    """CoACD's hulls for `mesh`, or its convex hull when CoACD fails or runs past the timeout."""
+    with tempfile.TemporaryDirectory(prefix="graspbench-coacd-") as tmp:
+        work = Path(tmp)
+        np.savez(work / "mesh.npz", vertices=np.asarray(mesh.vertices, dtype=np.float64),
+                 faces=np.asarray(mesh.faces, dtype=np.int64))
+        (work / "params.json").write_text(json.dumps(cfg.coacd_params()))
         try:
-            status, payload = parent.recv()
-        except EOFError:
-            status, payload = "error", "CoACD process died"
-    else:
-        status, payload = "error", f"timed out after {cfg.timeout_s:.0f} s"
-    proc.join(1.0)
-    if proc.is_alive():
-        proc.kill()
-        proc.join()
-    if status == "ok" and payload:
-        return Decomposition(hulls=payload, method="coacd")
-    return convex_hull_fallback(mesh, f"CoACD failed: {payload}")
+            proc = subprocess.run([sys.executable, str(CHILD), str(work), str(os.getpid())], stdin=subprocess.DEVNULL,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, timeout=cfg.timeout_s)
+        except subprocess.TimeoutExpired:
+            return convex_hull_fallback(mesh, f"CoACD failed: timed out after {cfg.timeout_s:.0f} s")
+        except OSError as exc:
+            return convex_hull_fallback(mesh, f"CoACD failed: cannot start it ({exc})")
+        if proc.returncode != 0 or not (work / "hulls.npz").is_file():
+            lines = proc.stderr.decode(errors="replace").strip().splitlines()
+            why = lines[-1] if lines else f"exit status {proc.returncode}"
+            return convex_hull_fallback(mesh, f"CoACD failed: {why[:300]}")
+        with np.load(work / "hulls.npz") as z:
+            hulls = [np.asarray(h) for h in np.split(z["vertices"], np.cumsum(z["counts"])[:-1])]
+    return Decomposition(hulls=hulls, method="coacd")
 
 
 def convex_hull_fallback(mesh: trimesh.Trimesh, note: str) -> Decomposition:
     return Decomposition(hulls=[np.asarray(mesh.convex_hull.vertices)], method="convex_hull_fallback", note=note)
 
 
+def _shipped(shipped: Path | None, key: str) -> Decomposition | None:
+    path = shipped / f"{key}.npz" if shipped is not None else None
+    if path is None or not path.is_file():
+        return None
+    try:
+        return load_hulls(path)
+    except Exception as exc:  # a damaged checkout: the cache or CoACD still gives the hulls
+        warn(f"shipped decomposition {path} is unreadable ({type(exc).__name__}); using the cache or CoACD instead")
+        return None
+
+
+def _cached(path: Path, key: str) -> Decomposition | None:
+    data = read_entry(path, key)
+    if data is None:
+        return None
+    try:
+        return hulls_from_bytes(data)
+    except Exception as exc:
+        discard_entry(path, f"not a decomposition ({type(exc).__name__})")
+        return None
+
+
 def decompose(mesh: trimesh.Trimesh, cfg: DecompConfig, shipped: Path | None = None,
               label: str = "") -> tuple[Decomposition, str]:
     """Hulls for `mesh`, and where they came from ("shipped", "cache" or "computed")."""
     key = cache_key(mesh, cfg)
-    if shipped is not None and (shipped / f"{key}.npz").is_file():
-        return load_hulls(shipped / f"{key}.npz"), "shipped"
-    cached = cache_dir() / f"{key}.npz"
-    if cached.is_file():
-        try:
-            return load_hulls(cached), "cache"
-        except Exception:
-            cached.unlink(missing_ok=True)  # a corrupt cache entry is recomputed
-    # CoACD can take minutes on a large mesh: say so instead of going quiet (once per mesh).
-    tqdm.write(f"CoACD: decomposing {label or 'mesh'} ({len(mesh.faces)} faces); cached for next time", file=sys.stderr)
-    dec = run_coacd(mesh, cfg)
-    save_hulls(cached, dec)
-    return dec, "computed"
+    found = _shipped(shipped, key)
+    if found is not None:
+        return found, "shipped"
+    path = cache_dir() / f"{key}.hulls"
+    found = _cached(path, key)
+    if found is not None:
+        return found, "cache"
+    with entry_lock(path):
+        found = _cached(path, key)  # another process may have computed it while this one waited
+        if found is not None:
+            return found, "cache"
+        # CoACD can take minutes on a large mesh: say so instead of going quiet (once per mesh).
+        tqdm.write(f"CoACD: decomposing {label or 'mesh'} ({len(mesh.faces)} faces); cached for next time",
+                   file=sys.stderr)
+        data = hulls_bytes(run_coacd(mesh, cfg))
+        write_entry(path, key, data)
+    return hulls_from_bytes(data), "computed"

@@ -10,13 +10,14 @@ cached: they raise MeshError as load_mesh does. GRASPBENCH_MESH_CACHE=off turns 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
-from bench.cache import cache_enabled, cache_root, code_digest, write_atomic
+from bench.cache import cache_enabled, cache_root, code_digest, discard_entry, read_entry, write_entry
 from bench.objects.mesh_io import LoadedMesh, load_mesh
 
 
@@ -49,14 +50,20 @@ def load_mesh_cached(path: str, scale: float = 1.0, split_pieces: bool = False) 
     h = hashlib.sha256(content)
     h.update(json.dumps([Path(path).suffix.lower(), scale, split_pieces, code_digest(), trimesh.__version__]).encode())
     key = h.hexdigest()[:32]
-    entry = cache_root() / "meshes" / key[:2] / f"{key}.npz"
-    if entry.is_file():
+    entry = cache_root() / "meshes" / key[:2] / f"{key}.mesh"
+    data = read_entry(entry, key)
+    if data is not None:
         try:
-            with np.load(entry) as z:
-                return _unpack(z)
-        except Exception:  # a corrupt entry is rebuilt
-            entry.unlink(missing_ok=True)
-    arrays = _pack(load_mesh(path, scale, split_pieces))
-    write_atomic(entry, lambda tmp: np.savez(tmp, **arrays))
-    with np.load(entry) as z:
+            return _decode(data)
+        except Exception as exc:
+            discard_entry(entry, f"not a mesh ({type(exc).__name__})")
+    buf = io.BytesIO()
+    np.savez(buf, **_pack(load_mesh(path, scale, split_pieces)))
+    data = buf.getvalue()
+    write_entry(entry, key, data)
+    return _decode(data)  # a miss gives what a hit would
+
+
+def _decode(data: bytes) -> LoadedMesh:
+    with np.load(io.BytesIO(data)) as z:
         return _unpack(z)

@@ -8,7 +8,8 @@ from pathlib import Path
 from bench.errors import MeshError
 from bench.execution import ExecConfig, Task, UnitResult, execute, progress_bar
 from bench.objects.asset import SHIPPED_DECOMPOSITIONS, prepare_mesh
-from bench.objects.decompose import DecompConfig, cache_key, run_coacd, save_hulls
+from bench.cache import entry_lock
+from bench.objects.decompose import DecompConfig, cache_key, load_hulls, run_coacd, save_hulls
 from bench.objects.normalize import NormalizeConfig
 from bench.objects.sets import ObjectSpec
 
@@ -21,11 +22,20 @@ def ship_one(spec: ObjectSpec, ncfg: NormalizeConfig, dcfg: DecompConfig, out: P
     if pieces:
         return "skipped: the file is made of convex pieces"
     target = out / f"{cache_key(mesh, dcfg)}.npz"
-    if target.is_file():
-        return "up to date"
-    dec = run_coacd(mesh, dcfg)
-    save_hulls(target, dec)
+    with entry_lock(target):  # two objects of the same mesh: one CoACD run, the other waits for it
+        if _readable(target):
+            return "up to date"
+        dec = run_coacd(mesh, dcfg)
+        save_hulls(target, dec)
     return f"{dec.method}, {len(dec.hulls)} hulls" + (f" ({dec.note})" if dec.note else "")
+
+
+def _readable(path: Path) -> bool:
+    try:
+        load_hulls(path)
+    except Exception:  # missing, or damaged: made again
+        return False
+    return True
 
 
 @dataclass
