@@ -65,7 +65,8 @@ def _assets(args: argparse.Namespace) -> int:
         specs = specs[: args.limit]
     results = ship_decompositions(specs, execution=execution_config(args))
     print(json.dumps(results, indent=1))
-    return 0
+    crashed = sum(status.startswith("crashed") for status in results.values())
+    return crash_exit(crashed, len(results), "objects", 'the "crashed: ..." statuses above')
 
 
 def _trial(args: argparse.Namespace) -> int:
@@ -100,7 +101,8 @@ def _run(args: argparse.Namespace) -> int:
     lo, hi = summary["ci95"]
     print(f"{summary['policy']}: {summary['successes']}/{summary['trials']} = {100 * summary['success_rate']:.1f}% "
           f"(95% CI {100 * lo:.1f}-{100 * hi:.1f}%)  results in {out}/")
-    return 0
+    return crash_exit(summary["crashed"], summary["trials"] + summary["crashed"], "trials",
+                      f'the "crashed" lines of {out / "trials.jsonl"}')
 
 
 def _dataset(args: argparse.Namespace) -> int:
@@ -114,7 +116,22 @@ def _dataset(args: argparse.Namespace) -> int:
                         scene=scene_config(args))
     result = generate(cfg, Path(args.out), execution=execution_config(args))
     print(json.dumps({k: v for k, v in result.items() if k not in ("config", "versions")}, indent=1))
-    return 0
+    return crash_exit(result["crashed"], result["images"] + result["crashed"], "images",
+                      f'the "crashed" lines of {Path(args.out) / "scenes.jsonl"}')
+
+
+# The exit status of a run that finished but had units the harness failed (2: a BenchError).
+EXIT_CRASHED = 3
+
+
+def crash_exit(crashed: int, units: int, what: str, causes: str) -> int:
+    """0, or EXIT_CRASHED with one line naming how many units crashed and where the causes are."""
+    if not crashed:
+        return 0
+    print(f"error: {crashed} of {units} {what} crashed (harness faults, left out of every count above); "
+          f"the causes are {causes}; run the same command again to retry them",
+          file=sys.stderr)
+    return EXIT_CRASHED
 
 
 def _eval_rect(args: argparse.Namespace) -> int:
@@ -173,7 +190,8 @@ def _train(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from bench.compare import compare_runs, format_compare
 
-    result = compare_runs(Path(args.run_a), Path(args.run_b), allow_partial=args.partial)
+    result = compare_runs(Path(args.run_a), Path(args.run_b), allow_partial=args.partial,
+                          allow_crashed=args.allow_crashed)
     print(format_compare(result))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=1) + "\n")
@@ -189,7 +207,8 @@ def _gate(args: argparse.Namespace) -> int:
         return 0
     if not args.baseline:
         raise BenchError("bench gate: give --baseline FILE (or --write-baseline FILE to make one)")
-    run, base = read_outcomes(Path(args.run)), read_outcomes(Path(args.baseline))
+    run = read_outcomes(Path(args.run), allow_crashed=args.allow_crashed)
+    base = read_outcomes(Path(args.baseline), allow_crashed=args.allow_crashed)
     verdict = gate(run, base, alpha=args.alpha)
     print(format_verdict(verdict, run, base))
     if args.json:
@@ -237,6 +256,12 @@ def execution_config(args: argparse.Namespace):
 
     return ExecConfig(workers=args.workers, backend=args.backend, address=args.address,
                       unit_time_limit_s=args.unit_time_limit)
+
+
+def _add_allow_crashed(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-crashed", action="store_true",
+                   help="accept runs with crashed units (harness faults), leaving their scenes out of both sides; "
+                        "without it such a run is refused")
 
 
 def _add_policy_opt(p: argparse.ArgumentParser) -> None:
@@ -383,6 +408,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run_a")
     p.add_argument("run_b")
     p.add_argument("--partial", action="store_true", help="compare only the scenes both runs have")
+    _add_allow_crashed(p)
     p.add_argument("--json", default="", help="also write the comparison as JSON to this file")
     p = sub.add_parser("report", help=COMMANDS["report"][1])
     p.add_argument("runs", nargs="+", metavar="RUN_DIR", help="`bench run` folders (finished or partial)")
@@ -395,6 +421,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--write-baseline", default="", metavar="FILE",
                    help="instead of gating, write RUN's per-trial outcomes as a baseline file to commit")
     p.add_argument("--json", default="", help="also write the verdict as JSON to this file")
+    _add_allow_crashed(p)
     return parser
 
 
@@ -419,6 +446,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {problem}", file=sys.stderr)
         return 2
     try:
+        if args.command not in NO_SIMULATOR:
+            from bench.cache import check_cache_root
+
+            check_cache_root()  # an unusable GRASPBENCH_CACHE: one line now, not a traceback from a worker
         return COMMANDS[args.command][0](args)
     except BenchError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -12,7 +12,7 @@ import json
 from pathlib import Path
 
 from bench.errors import BenchError
-from bench.results import read_json
+from bench.results import is_crashed, read_json
 from bench.stats import mcnemar_exact, wilson_interval
 
 Key = tuple[str, int, int]
@@ -52,12 +52,25 @@ def outcomes_by_scene(rows: list[dict], source: str) -> dict[Key, bool]:
     return success
 
 
-def _load_run(folder: Path) -> tuple[dict[Key, bool], dict[Key, str], dict]:
-    """success and object by trial key, and the summary ({} if the run has none yet)."""
+def without_crashed(rows: list[dict], source: str, allow_crashed: bool) -> tuple[list[dict], set[Key]]:
+    """The rows that are trials, and the keys of the crashed units: a BenchError when there
+    are any, unless `allow_crashed` (they are then left out, as they are of summary.json)."""
+    crashed = [r for r in rows if is_crashed(r)]
+    if crashed and not allow_crashed:
+        raise BenchError(f"{source}: {len(crashed)} units crashed (harness faults, e.g. "
+                         f"{crashed[0].get('object')} {crashed[0].get('pose')}: {crashed[0].get('detail')}); "
+                         "rerun the run to retry them, or pass --allow-crashed to leave those scenes out")
+    keys = set(outcomes_by_scene(crashed, source)) if crashed else set()
+    return [r for r in rows if not is_crashed(r)], keys
+
+
+def _load_run(folder: Path, allow_crashed: bool = False) -> tuple[dict[Key, bool], dict[Key, str], dict, set[Key]]:
+    """success and object by trial key, the summary ({} if the run has none yet) and the
+    keys of crashed units (see without_crashed)."""
     path = folder / "trials.jsonl"
     if not path.is_file():
         raise BenchError(f"{folder}: no trials.jsonl (not a `bench run` folder?)")
-    rows = read_trials_lines(path)
+    rows, crashed = without_crashed(read_trials_lines(path), str(folder), allow_crashed)
     success = outcomes_by_scene(rows, str(path))
     objects = {key: key[0] for key in success}
     summary_path = folder / "summary.json"
@@ -65,7 +78,7 @@ def _load_run(folder: Path) -> tuple[dict[Key, bool], dict[Key, str], dict]:
     summary: dict = read_json(summary_path) if summary_path.is_file() else {}
     if "policy" not in summary and rows:
         summary["policy"] = rows[0].get("policy", "?")  # every trial records its policy too
-    return success, objects, summary
+    return success, objects, summary, crashed
 
 
 def _side(folder: Path, summary: dict, success: dict[Key, bool], keys: list[Key]) -> dict:
@@ -85,16 +98,21 @@ def _config_differences(sa: dict, sb: dict) -> list[str]:
     return sorted(k for k in set(ca) | set(cb) if k not in skip and ca.get(k) != cb.get(k))
 
 
-def compare_runs(run_a: Path, run_b: Path, allow_partial: bool = False) -> dict:
+def compare_runs(run_a: Path, run_b: Path, allow_partial: bool = False, allow_crashed: bool = False) -> dict:
     """Pair two runs' trials on (object, pose, scene_seed) and test A against B.
 
-    BenchError when a folder has no trials.jsonl, when no trial pairs up, or when some
+    BenchError when a folder has no trials.jsonl, when no trial pairs up, when some
     trial of one run has no partner in the other (unless allow_partial: then only the
-    pairs are compared and the counts left out are recorded in "unmatched").
+    pairs are compared and the counts left out are recorded in "unmatched"), or when a
+    run has crashed units (unless allow_crashed: a scene that crashed in either run is
+    then left out of both, and the counts are recorded in "crashed").
     """
     run_a, run_b = Path(run_a), Path(run_b)
-    succ_a, obj_a, sum_a = _load_run(run_a)
-    succ_b, obj_b, sum_b = _load_run(run_b)
+    succ_a, obj_a, sum_a, crashed_a = _load_run(run_a, allow_crashed)
+    succ_b, obj_b, sum_b, crashed_b = _load_run(run_b, allow_crashed)
+    for succ in (succ_a, succ_b):  # a scene with no outcome in one run pairs with nothing
+        for key in crashed_a | crashed_b:
+            succ.pop(key, None)
     shared = sorted(succ_a.keys() & succ_b.keys())
     only_a, only_b = len(succ_a) - len(shared), len(succ_b) - len(shared)
     if not shared:
@@ -121,6 +139,7 @@ def compare_runs(run_a: Path, run_b: Path, allow_partial: bool = False) -> dict:
             "difference": side_a["rate"] - side_b["rate"],
             "p_value": mcnemar_exact(table["a_only"], table["b_only"]),
             "unmatched": {"a": only_a, "b": only_b},
+            "crashed": {"a": len(crashed_a), "b": len(crashed_b)},
             "config_differences": _config_differences(sum_a, sum_b),
             "per_object": rows}
 
@@ -137,6 +156,9 @@ def format_compare(result: dict) -> str:
     um = result.get("unmatched", {})
     if um.get("a") or um.get("b"):
         lines += [f"Partial comparison: {um['a']} trials of A and {um['b']} of B had no partner and were left out.", ""]
+    cr = result.get("crashed", {})
+    if cr.get("a") or cr.get("b"):
+        lines += [f"Crashed units: {cr['a']} in A and {cr['b']} in B; their scenes were left out of both runs.", ""]
     if result.get("config_differences"):
         lines += ["Note: the runs' configs differ in " + ", ".join(f"`{k}`" for k in result["config_differences"])
                   + ".", ""]

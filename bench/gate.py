@@ -24,7 +24,7 @@ from pathlib import Path
 
 from scipy.stats import binom, fisher_exact
 
-from bench.compare import Key, outcomes_by_scene, read_trials_lines
+from bench.compare import Key, outcomes_by_scene, read_trials_lines, without_crashed
 from bench.errors import BenchError
 from bench.results import read_json
 from bench.stats import wilson_interval
@@ -45,6 +45,7 @@ class Outcomes:
     policy: str
     success: dict[Key, bool]
     config: dict
+    crashed: frozenset[Key] = frozenset()  # scenes whose unit crashed (with --allow-crashed): no outcome
 
     @property
     def successes(self) -> int:
@@ -55,16 +56,18 @@ class Outcomes:
         return len(self.success)
 
 
-def _outcomes_from_rows(rows: list[dict], source: str, config: dict) -> Outcomes:
+def _outcomes_from_rows(rows: list[dict], source: str, config: dict, allow_crashed: bool = False) -> Outcomes:
+    rows, crashed = without_crashed(rows, source, allow_crashed)
     success = outcomes_by_scene(rows, source)
     if not success:
         raise BenchError(f"{source}: no trials")
     policy = str(config.get("policy") or rows[0].get("policy", "?"))
-    return Outcomes(source, policy, success, config)
+    return Outcomes(source, policy, success, config, frozenset(crashed))
 
 
-def read_outcomes(path: Path) -> Outcomes:
-    """A run folder, a trials.jsonl, or a baseline file (BASELINE_FORMAT)."""
+def read_outcomes(path: Path, allow_crashed: bool = False) -> Outcomes:
+    """A run folder, a trials.jsonl, or a baseline file (BASELINE_FORMAT). A run with
+    crashed units is refused unless `allow_crashed` (their scenes are then left out)."""
     path = Path(path)
     if path.is_dir():
         trials = path / "trials.jsonl"
@@ -72,13 +75,13 @@ def read_outcomes(path: Path) -> Outcomes:
             raise BenchError(f"{path}: no trials.jsonl (not a `bench run` folder?)")
         config_path = path / "config.json"
         config = read_json(config_path) if config_path.is_file() else {}
-        return _outcomes_from_rows(read_trials_lines(trials), str(path), config)
+        return _outcomes_from_rows(read_trials_lines(trials), str(path), config, allow_crashed)
     if not path.is_file():
         raise BenchError(f"{path}: no such run folder or baseline file")
     if path.suffix == ".jsonl":
         config_path = path.parent / "config.json"
         config = read_json(config_path) if config_path.is_file() else {}
-        return _outcomes_from_rows(read_trials_lines(path), str(path), config)
+        return _outcomes_from_rows(read_trials_lines(path), str(path), config, allow_crashed)
     doc = read_json(path)
     if doc.get("format") != BASELINE_FORMAT:
         raise BenchError(f"{path}: not a graspbench baseline (expected \"format\": \"{BASELINE_FORMAT}\"; "
@@ -88,7 +91,8 @@ def read_outcomes(path: Path) -> Outcomes:
 
 
 def write_baseline(run: Path, out: Path) -> dict:
-    """The run's outcomes as a small, committable baseline file (sorted, so diffs are readable)."""
+    """The run's outcomes as a small, committable baseline file (sorted, so diffs are
+    readable). A run with crashed units is refused: a baseline must hold every scene."""
     o = read_outcomes(run)
     doc = {"format": BASELINE_FORMAT, "policy": o.policy, "source": str(run), "successes": o.successes,
            "trials_count": o.trials, "config": o.config,
@@ -139,6 +143,11 @@ def gate(run: Outcomes, base: Outcomes, alpha: float = DEFAULT_ALPHA) -> Verdict
         diffs = ", ".join(f"{k}: {x!r} vs {y!r}" for k, x, y in clash)
         raise BenchError(f"{run.source} and {base.source} were run under different trial settings ({diffs}); "
                          "a gate between them would measure the settings, not the policy")
+    if run.crashed or base.crashed:  # --allow-crashed: a scene without an outcome on one side is out of both
+        gone = run.crashed | base.crashed
+        run = Outcomes(run.source, run.policy, {k: v for k, v in run.success.items() if k not in gone}, run.config)
+        base = Outcomes(base.source, base.policy, {k: v for k, v in base.success.items() if k not in gone},
+                        base.config)
     counts = dict(run_successes=run.successes, run_trials=run.trials, baseline_successes=base.successes,
                   baseline_trials=base.trials)
     if run.success.keys() == base.success.keys():

@@ -44,13 +44,23 @@ SUMMARY_SCHEMA: dict[str, tuple[type | tuple[type, ...], str]] = {
     "config": (dict, "the full config (a run is a function of it and its seed)"),
     "versions": (dict, "package versions (bench.provenance)"),
     "git_commit": (str, "the code's commit, '-dirty' when it had changes"),
-    "trials": (int, "trials counted"),
+    "trials": (int, "trials counted (crashed units are not: they are the harness's faults, not the policy's)"),
     "successes": (int, "successful trials"),
     "success_rate": (float, "successes / trials (0 when there are none)"),
     "ci95": (list, "95% Wilson interval of the success rate"),
     "per_object": (dict, "object -> {successes, trials, failures: reason -> count}"),
     "failures": (dict, "failure reason -> count"),
+    "crashed": (int, "units the harness failed to run (a worker died or hung, or the harness raised), "
+                     "left out of every count above"),
+    "crashed_units": (list, "each crashed unit's object, pose (or image) and cause, as in the records file"),
 }
+
+CRASHED = "crashed"  # a unit's reason (bench run) or skipped value (bench dataset) when the harness failed it
+
+
+def is_crashed(record: dict) -> bool:
+    """A harness fault, not a result: a rerun of the same command retries it."""
+    return record.get("reason") == CRASHED or record.get("skipped") == CRASHED
 
 
 def check_summary(summary: dict, source: str = "summary") -> None:
@@ -86,6 +96,11 @@ def read_trials(path: Path) -> list[dict]:
 
 
 def summarize(trials: list[dict], header: dict) -> dict:
+    """Counts over `trials`; crashed units are listed apart and counted in none of them
+    (as unsettled scenes are), so a harness fault never scores a policy. A policy_error
+    (the policy raised or ran past its plan time limit) is the policy's, and counts."""
+    crashed = [t for t in trials if is_crashed(t)]
+    trials = [t for t in trials if not is_crashed(t)]
     per_object: dict[str, dict] = {}
     failures: Counter[str] = Counter()
     for t in trials:
@@ -101,7 +116,9 @@ def summarize(trials: list[dict], header: dict) -> dict:
     k = sum(int(t["success"]) for t in trials)
     lo, hi = wilson_interval(k, n)
     out = {**header, "trials": n, "successes": k, "success_rate": k / n if n else 0.0,
-           "ci95": [round(lo, 4), round(hi, 4)], "per_object": per_object, "failures": dict(sorted(failures.items()))}
+           "ci95": [round(lo, 4), round(hi, 4)], "per_object": per_object, "failures": dict(sorted(failures.items())),
+           "crashed": len(crashed),
+           "crashed_units": [{k: t.get(k) for k in ("object", "pose", "image", "detail") if k in t} for t in crashed]}
     hashes = {t["object"]: t["asset_hash"] for t in trials if t.get("asset_hash")}
     if hashes:  # bench run: what each object was, as simulated (bench.provenance.object_hash)
         out["asset_hashes"] = dict(sorted(hashes.items()))
@@ -129,6 +146,11 @@ def write_tables(summary: dict, out: Path) -> str:
               f"(95% Wilson CI {100 * lo:.1f}-{100 * hi:.1f}%)**", ""]
     if summary.get("failures"):
         lines.append("Failures: " + ", ".join(f"{r} {c}" for r, c in summary["failures"].items()))
+    if summary.get("crashed"):
+        units = ", ".join(f"{c['object']} {c.get('pose', c.get('image', ''))}".strip()
+                          for c in summary.get("crashed_units", []))
+        lines.append(f"Crashed units, not counted above (harness faults; causes in the records file): "
+                     f"{summary['crashed']} ({units})")
     if summary.get("rejected"):
         lines.append("Rejected objects: " + ", ".join(f"{o} ({why})" for o, why in summary["rejected"].items()))
     md = "\n".join(lines) + "\n"

@@ -113,7 +113,8 @@ def test_a_segfaulting_worker_is_replaced_and_its_trial_retried_once_then_crashe
     trials, summary = _run_bad(in_process, tmp_path, "segfault", marker=False)
     crashed = [t for t in trials if t.get("reason") == "crashed"]
     assert [(t["object"], t["pose"]) for t in crashed] == [(victim["object"], victim["pose"])]
-    assert "SIGSEGV" in crashed[0]["detail"] and summary["failures"]["crashed"] == 1
+    assert "SIGSEGV" in crashed[0]["detail"] and summary["crashed"] == 1 and "crashed" not in summary["failures"]
+    assert summary["trials"] == 5 and summary["crashed_units"][0]["pose"] == victim["pose"]
     others = [t for t in trials if t is not crashed[0]]
     assert _same_outcomes(others, [t for t in _trials(in_process) if t["scene_seed"] != victim["scene_seed"]])
     this_run = json.loads((tmp_path / "segfault" / "timings.json").read_text())["this_run"]

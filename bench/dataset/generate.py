@@ -33,7 +33,7 @@ from bench.objects.asset import build_object
 from bench.objects.sets import ObjectSpec, resolve_set
 from bench.results import file_safe
 from bench.provenance import git_commit, package_versions
-from bench.results import read_trials
+from bench.results import is_crashed, read_trials
 from bench.robot.gripper import JAW_SIZES
 from bench.runner import scene_seed
 from bench.scene import SceneConfig, build_scene_model
@@ -230,11 +230,13 @@ def generate(cfg: DatasetConfig, out: Path, execution: ExecConfig | None = None,
     records = [r for r in rows if "skipped" not in r]
     splits = make_splits([(r["object"], f"{r['folder']}/{r['image']}") for r in records], cfg.seed)
     _write_atomic(out / "splits.json", lambda p: p.write_text(json.dumps(splits, indent=1) + "\n"))
-    skipped = {f"{r['object']} {r['pose']}": f"{r['skipped']}: {r['detail']}" for r in rows if "skipped" in r}
+    skipped = {f"{r['object']} {r['pose']}": f"{r['skipped']}: {r['detail']}" for r in rows
+               if "skipped" in r and not is_crashed(r)}
+    crashed = {f"{r['object']} {r['pose']}": r["detail"] for r in rows if is_crashed(r)}
     meta = {"config": config_doc, "seed": cfg.seed, "versions": package_versions(), "git_commit": git_commit(),
             "images": len(records), "candidates": sum(r["candidates"] for r in records),
             "positives": sum(r["positives"] for r in records), "grasp_lines": sum(r["grasp_lines"] for r in records),
-            "rejected": skipped}
+            "rejected": skipped, "crashed": len(crashed), "crashed_units": crashed}
     _write_atomic(out / "dataset.json", lambda p: p.write_text(json.dumps(meta, indent=1) + "\n"))
     work_s = sum(r.get("seconds", 0.0) for r in read_trials(out / "timings.jsonl"))
     stats_doc = {"this_run": {"images": todo, "candidates": n_cand, "wall_s": round(wall, 1),

@@ -19,7 +19,7 @@ from typing import IO
 
 from bench.cache import write_atomic
 from bench.errors import BenchError
-from bench.results import read_trials
+from bench.results import is_crashed, read_trials
 
 UnitKey = tuple[str, Hashable]
 
@@ -65,9 +65,10 @@ class RunFolder:
 
     def open(self) -> set[UnitKey]:
         """Check the folder's identity, write config.json, rewrite the files without a cut
-        last line, and return the units already done."""
+        last line, and return the units already done. A crashed unit is not done: it was
+        the harness's fault, so running the same command again retries it."""
         self.out.mkdir(parents=True, exist_ok=True)
-        done = read_trials(self.records_path)
+        done = [r for r in read_trials(self.records_path) if not is_crashed(r)]
         stored = self.stored_config()
         if done and stored is not None and \
                 self.identity(with_defaults(stored, self.config_doc)) != self.identity(self.config_doc):

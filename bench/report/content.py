@@ -3,7 +3,7 @@
 report_content(runs) -> dict:
 - "runs": one entry per run folder: name, folder, policy, objects, robot, seed, git_commit,
   partial (no summary.json yet), successes, trials, rate, ci95 (Wilson), failures (reason ->
-  count), failure_chart (image key), objects (object, successes, trials, rate, thumbnail),
+  count), crashed (units the harness failed: in no count), failure_chart (image key), objects (object, successes, trials, rate, thumbnail),
   trials (object, pose, scene_seed, success, reason, detail, image, video: the MP4's
   absolute path or None), failures first.
 - "comparison" (two or more runs, else None): pairs (a, b: run indices; n paired trials,
@@ -65,7 +65,7 @@ def _run_content(i: int, run: RunFolder, images: dict, with_trials: bool) -> dic
     return {"name": run.name, "folder": str(run.path), "policy": s.get("policy"), "objects": s.get("objects"),
             "robot": s.get("robot") or run.config.get("robot"), "seed": s.get("seed", run.config.get("seed")),
             "git_commit": s.get("git_commit"), "partial": run.partial, "successes": k, "trials": n,
-            "rate": k / n, "ci95": [lo, hi], "failures": failures,
+            "rate": k / n if n else 0.0, "ci95": [lo, hi], "failures": failures, "crashed": counts["crashed"],
             "failure_chart": chart, "objects_table": objects_table, "trials_list": trials}
 
 
@@ -75,7 +75,7 @@ def _comparison(runs: list[RunFolder], contents: list[dict]) -> dict | None:
     pairs = []
     for a, b in combinations(range(len(runs)), 2):
         try:
-            r = compare_runs(runs[a].path, runs[b].path, allow_partial=True)
+            r = compare_runs(runs[a].path, runs[b].path, allow_partial=True, allow_crashed=True)
         except BenchError as exc:  # different scenes: no paired test, say why
             pairs.append({"a": a, "b": b, "n": 0, "error": str(exc)})
             continue

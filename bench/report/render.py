@@ -12,6 +12,11 @@ from pathlib import Path
 FILES_DIR = "report_files"
 
 
+def _crashed_note(c: dict) -> str:
+    n = c.get("crashed", 0)
+    return f"; {n} crashed unit{'s' if n != 1 else ''} (harness faults) not counted" if n else ""
+
+
 def _pct(x: float) -> str:
     return f"{100 * x:.1f}%"
 
@@ -50,7 +55,7 @@ def to_markdown(content: dict, base: Path | None = None) -> str:
         lines.append("")
     for c in runs:
         lines += [f"## {c['name']}", "", f"`{c['folder']}`, seed {c['seed']}, commit {c['git_commit'] or '?'}"
-                  + (" (partial run: no summary.json yet)" if c["partial"] else ""), "",
+                  + (" (partial run: no summary.json yet)" if c["partial"] else "") + _crashed_note(c), "",
                   f"**Success: {_rate(c)}**", "", f"![failure reasons]({FILES_DIR}/{c['failure_chart']})", "",
                   "| object | success | rate | observation |", "|---|---|---|---|"]
         for o in c["objects_table"]:
@@ -118,7 +123,7 @@ def to_html(content: dict, base: Path | None = None) -> str:
             out.append(f"<tr>{_td(e(o['object']))}{cells}{_td(_pct(o['spread']), o['spread'])}</tr>")
         out.append("</tbody></table>")
     for i, c in enumerate(runs):
-        partial = " (partial run: no summary.json yet)" if c["partial"] else ""
+        partial = (" (partial run: no summary.json yet)" if c["partial"] else "") + _crashed_note(c)
         out += [f'<h2 id="run{i}">{e(c["name"])}</h2>',
                 f"<p><code>{e(c['folder'])}</code>, seed {e(str(c['seed']))}, commit {e(str(c['git_commit']))}"
                 f"{e(partial)}</p>", f"<p><b>Success: {e(_rate(c))}</b></p>",
