@@ -49,8 +49,8 @@ assets: setup
 # The harness against its physics limit (about 20 min on 2 cores): results/baselines/perf/perf.{json,md},
 # quoted by the README's Performance table.
 perf: setup
-	$(BIN)/python -m bench.perf
-	$(BIN)/python -m bench.tables --readme README.md
+	$(BIN)/python -m bench.measure.perf
+	$(BIN)/python -m bench.results.tables --readme README.md
 
 # The learned policies' training data: 400 `random` objects x 2 scenes, 48 labelled candidates each.
 data: setup
@@ -71,12 +71,12 @@ ddnet-results: setup
 	for p in ddnet centroid random; do \
 	  $(BIN)/bench run --policy $$p --objects random --split $(DATA):test --robot ur5 --poses 2 --out $(B)/$${p}_random-test_ur5 || exit 1; \
 	  $(BIN)/bench eval-rect --policy $$p --data $(DATA) --split test --out $(B)/rect_$${p}_random-test || exit 1; done
-	$(BIN)/python -m bench.plan_latency --policy ddnet --observations 200 --threads 2 --out $(B)
-	$(BIN)/python -m bench.plan_latency --policy centroid --observations 200 --threads 2 --out $(B)
+	$(BIN)/python -m bench.measure.plan_latency --policy ddnet --observations 200 --threads 2 --out $(B)
+	$(BIN)/python -m bench.measure.plan_latency --policy centroid --observations 200 --threads 2 --out $(B)
 	$(BIN)/bench compare $(B)/ddnet_ycb_ur5 $(B)/centroid_ycb_ur5
 	$(BIN)/bench compare $(B)/ddnet_ycb_floating $(B)/centroid_ycb_floating
 	$(BIN)/bench compare $(B)/ddnet_random-test_ur5 $(B)/centroid_random-test_ur5
-	$(BIN)/python -m bench.tables --readme README.md
+	$(BIN)/python -m bench.results.tables --readme README.md
 
 # The Dex-Net-like policy's README figures (learned and analytic scorer), as ddnet-results.
 dexnet-results: setup
@@ -85,9 +85,9 @@ dexnet-results: setup
 	  $(BIN)/bench run --policy $$p --objects ycb --robot floating --poses 5 --out $(B)/$${p}_ycb_floating || exit 1; \
 	  $(BIN)/bench eval-rect --policy $$p --data $(DATA) --split test --out $(B)/rect_$${p}_random-test || exit 1; \
 	  $(BIN)/bench run --policy $$p --objects random --split $(DATA):test --robot ur5 --poses 2 --out $(B)/$${p}_random-test_ur5 || exit 1; \
-	  $(BIN)/python -m bench.plan_latency --policy $$p --observations 200 --threads 2 --out $(B) || exit 1; done
+	  $(BIN)/python -m bench.measure.plan_latency --policy $$p --observations 200 --threads 2 --out $(B) || exit 1; done
 	$(BIN)/python -m policies.dexnet.train policies/dexnet/weights $(DATA) --split test
-	$(BIN)/python -m bench.tables --readme README.md
+	$(BIN)/python -m bench.results.tables --readme README.md
 
 # The rectangle baselines' README figures: as ddnet-results, then GG-CNN open vs closed loop
 # (10 Hz from the wrist camera), with and without a 3 cm push, paired on the same scenes.
@@ -97,7 +97,7 @@ rect-results: setup
 	  $(BIN)/bench run --policy $$p --objects ycb --robot floating --poses 5 --out $(B)/$${p}_ycb_floating || exit 1; \
 	  $(BIN)/bench run --policy $$p --objects random --split $(DATA):test --robot ur5 --poses 2 --out $(B)/$${p}_random-test_ur5 || exit 1; \
 	  $(BIN)/bench eval-rect --policy $$p --data $(DATA) --split test --out $(B)/rect_$${p}_random-test || exit 1; \
-	  $(BIN)/python -m bench.plan_latency --policy $$p --observations 200 --threads 2 --out $(B) || exit 1; done
+	  $(BIN)/python -m bench.measure.plan_latency --policy $$p --observations 200 --threads 2 --out $(B) || exit 1; done
 	for n in none push; do for hz in 0 10; do \
 	  $(BIN)/bench run --policy ggcnn --objects ycb --robot floating --poses 2 --nudge $$n --replan-hz $$hz \
 	    --out $(B)/ggcnn-loop_$${n}_$${hz}hz || exit 1; done; done
@@ -105,15 +105,15 @@ rect-results: setup
 	$(BIN)/bench compare $(B)/ggcnn-loop_push_10hz $(B)/ggcnn-loop_push_0hz
 	$(BIN)/bench compare $(B)/ddnet_ycb_ur5 $(B)/grconvnet_ycb_ur5
 	$(BIN)/bench compare $(B)/grconvnet_ycb_ur5 $(B)/ggcnn_ycb_ur5
-	$(BIN)/python -m bench.tables --readme README.md
+	$(BIN)/python -m bench.results.tables --readme README.md
 
 # Friction x solver sensitivity of centroid and random (12 UR5 runs of 78 YCB objects x 2 poses, ~12 min).
 sensitivity: setup
-	$(BIN)/python -m bench.sensitivity
+	$(BIN)/python -m bench.measure.sensitivity
 
 # Planning latency of a policy (median over 200 observations, 2 threads): make perf-plan POLICY=ddnet
 perf-plan: setup
-	$(BIN)/python -m bench.plan_latency --policy $(POLICY) --observations 200 --threads 2
+	$(BIN)/python -m bench.measure.plan_latency --policy $(POLICY) --observations 200 --threads 2
 
 # The CI gate (`.ci/run`): every shipped policy on a small fixed subset (the first 20 YCB objects
 # x 2 poses, seed 0, UR5), gated against results/baselines/ci/P.json. `make ci-baselines`
@@ -126,9 +126,9 @@ ci-baselines: setup
 	  $(BIN)/bench gate results/ci/$$p --write-baseline $(B)/ci/$$p.json || exit 1; done
 
 # Everything in results/baselines/: the full-benchmark runs behind the README's tables, the CI
-# subsets, and the README's tables themselves (bench.tables rewrites them between markers).
+# subsets, and the README's tables themselves (bench.results.tables rewrites them between markers).
 baselines: ddnet-results dexnet-results rect-results ci-baselines
-	$(BIN)/python -m bench.tables --readme README.md
+	$(BIN)/python -m bench.results.tables --readme README.md
 
 gate: setup
 	status=0; for p in $(SHIPPED); do rm -rf results/ci/$$p; \
@@ -136,8 +136,8 @@ gate: setup
 	  $(BIN)/bench gate results/ci/$$p --baseline $(B)/ci/$$p.json || status=1; done; exit $$status
 
 perf-dataset: setup
-	$(BIN)/python -m bench.dataset.throughput
-	$(BIN)/python -m bench.dataset.agreement
+	$(BIN)/python -m bench.labelling.throughput
+	$(BIN)/python -m bench.labelling.agreement
 
 clean:
 	rm -rf $(VENV) build *.egg-info

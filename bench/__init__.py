@@ -1,6 +1,6 @@
 """graspbench: offline simulated grasp trials in MuJoCo."""
 
-from bench.gl_backend import choose_gl_backend
+from bench.sim.gl_backend import choose_gl_backend
 
 choose_gl_backend()  # must run before the first `import mujoco` anywhere in the process
 

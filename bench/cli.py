@@ -10,13 +10,14 @@ from collections.abc import Callable
 from pathlib import Path
 
 from bench.errors import BenchError
+from bench.sim.robot import ROBOTS
 
 
 def scene_config(args: argparse.Namespace):
     """The SceneConfig that --friction and --physics ask for (one place, for every verb)."""
     from dataclasses import replace
 
-    from bench.scene import PHYSICS_PROFILES, SceneConfig
+    from bench.sim.scene import PHYSICS_PROFILES, SceneConfig
 
     physics = replace(PHYSICS_PROFILES[args.physics], friction=args.friction)
     return SceneConfig(physics=physics)
@@ -48,7 +49,7 @@ def _objects(args: argparse.Namespace) -> int:
 
 
 def _scene(args: argparse.Namespace) -> int:
-    from bench.scene_io import write_scene
+    from bench.commands.scene import write_scene
 
     paths = write_scene(args.objects, args.object, args.seed, Path(args.out), units=args.units, cfg=scene_config(args))
     for p in paths:
@@ -70,7 +71,7 @@ def _assets(args: argparse.Namespace) -> int:
 
 
 def _trial(args: argparse.Namespace) -> int:
-    from bench.single_trial import run_given_grasp
+    from bench.commands.trial import run_given_grasp
 
     jaw = args.jaw / 100 if args.jaw else None
     result = run_given_grasp(args.objects, args.object, args.seed, args.grasp, robot=args.robot, jaw_m=jaw,
@@ -81,7 +82,7 @@ def _trial(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from bench.runner import RunConfig, run_benchmark
+    from bench.commands.run import RunConfig, run_benchmark
 
     from dataclasses import replace
 
@@ -108,7 +109,7 @@ def _run(args: argparse.Namespace) -> int:
 def _dataset(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from bench.dataset.generate import DatasetConfig, generate
+    from bench.labelling.generate import DatasetConfig, generate
 
     base = DatasetConfig()
     cfg = DatasetConfig(objects=args.objects, units=args.units, scenes_per_object=args.scenes_per_object,
@@ -135,7 +136,7 @@ def crash_exit(crashed: int, units: int, what: str, causes: str) -> int:
 
 
 def _eval_rect(args: argparse.Namespace) -> int:
-    from bench.eval_rect import RectEvalConfig, eval_rect
+    from bench.commands.eval_rect import RectEvalConfig, eval_rect
 
     from bench.policy import parse_policy_options
 
@@ -188,7 +189,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from bench.compare import compare_runs, format_compare
+    from bench.results.compare import compare_runs, format_compare
 
     result = compare_runs(Path(args.run_a), Path(args.run_b), allow_partial=args.partial,
                           allow_crashed=args.allow_crashed)
@@ -199,7 +200,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _gate(args: argparse.Namespace) -> int:
-    from bench.gate import format_verdict, gate, read_outcomes, write_baseline
+    from bench.results.gate import format_verdict, gate, read_outcomes, write_baseline
 
     if args.write_baseline:
         doc = write_baseline(Path(args.run), Path(args.write_baseline))
@@ -270,7 +271,7 @@ def _add_policy_opt(p: argparse.ArgumentParser) -> None:
 
 
 def add_physics_arguments(p: argparse.ArgumentParser) -> None:
-    """--units, --friction and --physics, for scripts (bench.dataset.agreement) that simulate too."""
+    """--units, --friction and --physics, for scripts (bench.labelling.agreement) that simulate too."""
     _add_units(p)
     _add_physics(p)
 
@@ -327,7 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--object", required=True)
     p.add_argument("--seed", type=int, default=0, help="scene seed (trials.jsonl's scene_seed)")
     p.add_argument("--grasp", required=True, help='"x;y;theta;opening;jaw" in pixels and degrees')
-    p.add_argument("--robot", choices=["ur5", "floating"], default="ur5")
+    p.add_argument("--robot", choices=list(ROBOTS), default="ur5")
     p.add_argument("--jaw", type=float, default=0, help="finger width in cm (default: nearest to the line's jaw)")
     p.add_argument("--frames", default="", help="save a side view (PNG) after each phase into this folder")
     p = sub.add_parser("run", help=COMMANDS["run"][1])
@@ -339,7 +340,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_physics(p)
     p.add_argument("--poses", type=int, default=5, help="stable poses per object (5: see README, Statistics)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--robot", choices=["ur5", "floating"], default="ur5")
+    p.add_argument("--robot", choices=list(ROBOTS), default="ur5")
     p.add_argument("--out", default="")
     p.add_argument("--limit", type=int, default=0, help="only the first N objects")
     p.add_argument("--allow-mask", action=argparse.BooleanOptionalAction, default=True,
@@ -377,7 +378,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default="test", choices=["train", "val", "test", "all"])
     p.add_argument("--split-kind", default="object_wise", choices=["object_wise", "image_wise"])
     p.add_argument("--out", default="")
-    p.add_argument("--robot", choices=["ur5", "floating"], default="floating")
+    p.add_argument("--robot", choices=list(ROBOTS), default="floating")
     p.add_argument("--sim", action=argparse.BooleanOptionalAction, default=True,
                    help="also run each top grasp in its scene (generated data only)")
     p.add_argument("--allow-mask", action=argparse.BooleanOptionalAction, default=True)

@@ -6,7 +6,7 @@ import numpy as np
 
 from bench.policy import PolicyInput
 
-# The gripper's stroke (bench.robot.gripper.GripperConfig.max_opening): the learned policies
+# The gripper's stroke (bench.sim.robot.gripper.GripperConfig.max_opening): the learned policies
 # drop grasps wider than this, since no finger setting can straddle them.
 GRIPPER_MAX_OPENING_M = 0.10
 

@@ -9,9 +9,9 @@ import numpy as np
 
 from bench.camera import world_to_pixel
 from bench.policy import load_policy
-from bench.runner import policy_input, run_one
-from bench.scene import SceneConfig, make_scene
-from bench.trial import TrialConfig, TrialEnv
+from bench.commands.run import policy_input, run_one
+from bench.sim.scene import SceneConfig, make_scene
+from bench.sim.trial import TrialConfig, TrialEnv
 
 
 def _env(shapes, **trial):

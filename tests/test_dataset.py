@@ -11,12 +11,12 @@ from pathlib import Path
 
 import pytest
 
-from bench.dataset.generate import DatasetConfig, generate
-from bench.dataset.replay import replay
-from bench.dataset.splits import make_splits
-from bench.datasets.jacquard import iter_jacquard, read_grasps_txt
-from bench.eval_rect import RectEvalConfig, eval_rect
-from bench.single_trial import run_given_grasp
+from bench.labelling.generate import DatasetConfig, generate
+from bench.labelling.replay import replay
+from bench.data.splits import make_splits
+from bench.data.jacquard import iter_jacquard, read_grasps_txt
+from bench.commands.eval_rect import RectEvalConfig, eval_rect
+from bench.commands.trial import run_given_grasp
 
 SMALL = DatasetConfig(objects="shapes", scenes_per_object=2, limit=3,
                       sampler=replace(DatasetConfig().sampler, candidates=16))
@@ -111,7 +111,7 @@ def test_resume_after_a_kill_gives_the_same_files(dataset, tmp_path):
 
 def test_eval_rect_reports_accuracy_and_agreement(dataset, tmp_path):
     summary = eval_rect(RectEvalConfig(policy="centroid", split="all"), dataset, tmp_path / "er", show_progress=False)
-    from bench.results import check_summary
+    from bench.results.summary import check_summary
 
     check_summary(summary, "eval-rect")  # the same summary schema as bench run's
     assert summary["metric_name"] == "Rectangle metric" and summary["trials"] + summary["skipped_without_ground_truth"] == 6

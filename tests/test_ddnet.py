@@ -11,7 +11,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from bench.datasets.jacquard import write_grasps_txt  # noqa: E402
+from bench.data.jacquard import write_grasps_txt  # noqa: E402
 from bench.errors import BenchError  # noqa: E402
 from bench.grasp import Rectangle  # noqa: E402
 from policies.ddnet.decode import DecodeConfig, Peaks, decode, group  # noqa: E402

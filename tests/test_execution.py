@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute
-from bench.runner import RunConfig, run_benchmark
+from bench.commands.run import RunConfig, run_benchmark
 
 RESULT_FILES = ("trials.jsonl", "summary.json", "per_object.md", "per_object.csv", "config.json")
 SMALL = RunConfig(policy="centroid", objects="shapes", poses=2, limit=3, robot="floating")
@@ -237,8 +237,8 @@ def test_the_run_folder_refuses_another_config_and_drops_a_cut_line(tmp_path):
 def test_a_cached_settled_scene_is_the_scene_settling_gives(tmp_path, monkeypatch):
     from bench.objects.asset import build_object
     from bench.objects.sets import resolve_set
-    from bench.scene import SceneConfig, build_scene_model, make_scene
-    from bench.scene_cache import scene_key, settled_scene
+    from bench.sim.scene import SceneConfig, build_scene_model, make_scene
+    from bench.sim.scene_cache import scene_key, settled_scene
 
     monkeypatch.setenv("GRASPBENCH_CACHE", str(tmp_path))
     obj = build_object(resolve_set("shapes")[0])
@@ -264,7 +264,7 @@ def test_a_shared_planner_in_the_parent_plans_for_every_worker(in_process, tmp_p
 
 
 def test_ddnet_plans_a_batch_as_it_plans_each_image():
-    from bench.plan_latency import observations
+    from bench.measure.plan_latency import observations
     from bench.policy import load_policy
 
     policy = load_policy("ddnet")

@@ -7,15 +7,16 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 import pytest
+
+from bench.sim.robot import ROBOTS
 import trimesh
 
 from bench.grasp import Rectangle
-from bench.scene import SceneConfig, UnsettledScene, make_scene
-from bench.single_trial import run_given_grasp
-from bench.trial import TrialConfig, TrialEnv, choose_drop_point
+from bench.sim.scene import SceneConfig, UnsettledScene, make_scene
+from bench.commands.trial import run_given_grasp
+from bench.sim.trial import TrialConfig, TrialEnv, choose_drop_point
 from trial_helpers import horizontal_axes, line_across
 
-ROBOTS = ("floating", "ur5")
 
 
 def _box(shapes, seed=0):
@@ -125,7 +126,7 @@ def test_the_carry_distance_is_at_least_25_cm_for_every_scene_of_a_set(shapes):
 
 
 def test_no_scene_is_observed_unsettled(shapes, tmp_path):
-    from bench.runner import RunConfig, run_benchmark
+    from bench.commands.run import RunConfig, run_benchmark
 
     for seed in range(3):
         assert make_scene(shapes["cylinder_r3_h12"], seed).settled
@@ -138,7 +139,7 @@ def test_no_scene_is_observed_unsettled(shapes, tmp_path):
 
 
 def test_units_m_keeps_a_folder_mesh_at_its_size_in_trial_and_run(tmp_path):
-    from bench.runner import RunConfig, run_benchmark
+    from bench.commands.run import RunConfig, run_benchmark
 
     folder = tmp_path / "meshes"
     folder.mkdir()

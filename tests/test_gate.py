@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from bench.errors import BenchError
-from bench.gate import Outcomes, gate, read_outcomes, write_baseline
-from bench.runner import RunConfig, run_benchmark
+from bench.results.gate import Outcomes, gate, read_outcomes, write_baseline
+from bench.commands.run import RunConfig, run_benchmark
 
 
 def _outcomes(flags: list[bool], seed0: int = 0, config: dict | None = None) -> Outcomes:
@@ -110,13 +110,13 @@ def test_gate_passes_a_rerun_and_fails_grasps_shifted_3cm(tmp_path: Path, monkey
 
 
 def test_readme_tables_are_rewritten_between_their_markers(tmp_path: Path) -> None:
-    from bench.tables import fill_markers
+    from bench.results.tables import fill_markers
 
-    text = "intro\n<!-- bench.tables:ablation -->\nstale table\n<!-- /bench.tables -->\noutro\n"
+    text = "intro\n<!-- bench.results.tables:ablation -->\nstale table\n<!-- /bench.results.tables -->\noutro\n"
     out = fill_markers(text, tmp_path)  # no runs: every cell is "-"
-    assert out.startswith("intro\n<!-- bench.tables:ablation -->\n| orientation matching")
-    assert "stale table" not in out and out.endswith("<!-- /bench.tables -->\noutro\n")
+    assert out.startswith("intro\n<!-- bench.results.tables:ablation -->\n| orientation matching")
+    assert "stale table" not in out and out.endswith("<!-- /bench.results.tables -->\noutro\n")
     assert "| `ddnet` | - |" in out
     assert fill_markers(out, tmp_path) == out
     with pytest.raises(BenchError, match="unknown table 'nope'"):
-        fill_markers("<!-- bench.tables:nope -->\n<!-- /bench.tables -->", tmp_path)
+        fill_markers("<!-- bench.results.tables:nope -->\n<!-- /bench.results.tables -->", tmp_path)

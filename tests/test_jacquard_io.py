@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from bench.datasets.cornell import iter_cornell, read_cpos
-from bench.datasets.jacquard import iter_jacquard, read_grasps_txt, write_grasps_txt
+from bench.data.cornell import iter_cornell, read_cpos
+from bench.data.jacquard import iter_jacquard, read_grasps_txt, write_grasps_txt
 from bench.errors import BenchError
 from bench.grasp import Rectangle, normalize_theta
 

@@ -8,9 +8,9 @@ import pytest
 
 from bench.grasp import DoubleDot, Rectangle
 from bench.policy import POLICIES, load_policy
-from bench.runner import policy_input
-from bench.scene import SceneConfig, make_scene
-from bench.trial import TrialConfig, TrialEnv
+from bench.commands.run import policy_input
+from bench.sim.scene import SceneConfig, make_scene
+from bench.sim.trial import TrialConfig, TrialEnv
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ import pytest
 from bench.errors import BenchError
 from bench.report import load_run, report_content, write_report
 from bench.report.figures import draw_grasp
-from bench.runner import RunConfig, run_benchmark
+from bench.commands.run import RunConfig, run_benchmark
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,8 @@ import trimesh
 
 from bench.policy import load_policy
 from bench.errors import BenchError
-from bench.results import check_summary
-from bench.runner import RunConfig, run_benchmark
+from bench.results.summary import check_summary
+from bench.commands.run import RunConfig, run_benchmark
 
 
 def _strip_timings(path):

@@ -3,9 +3,10 @@ import numpy as np
 import pytest
 
 from bench.camera import pixel_to_world, world_to_pixel
-from bench.observation import observe, place_object
-from bench.scene import SceneConfig, build_scene_model, make_scene
-from bench.trial import TrialConfig, TrialEnv
+from bench.sim.observation import observe, place_object
+from bench.sim.robot import ROBOTS
+from bench.sim.scene import SceneConfig, build_scene_model, make_scene
+from bench.sim.trial import TrialConfig, TrialEnv
 
 
 def _render(obj, seed, cfg=None):
@@ -60,7 +61,7 @@ def test_scenes_are_deterministic_per_seed(shapes):
 def test_the_robot_is_out_of_view_when_observing(shapes):
     obj = shapes["box_4x6x14"]
     scene, alone = _render(obj, seed=0)
-    for robot in ("ur5", "floating"):
+    for robot in ROBOTS:
         env = TrialEnv(obj, SceneConfig(), TrialConfig(robot=robot))
         env.reset(scene)
         obs = env.observe()
@@ -72,9 +73,9 @@ def test_the_robot_is_out_of_view_when_observing(shapes):
 def test_every_ycb_object_settles_without_warnings():
     from bench.objects.asset import build_object
     from bench.objects.sets import resolve_set
-    from bench.scene import warnings_raised
+    from bench.sim.scene import warnings_raised
 
-    from bench.scene import UnsettledScene
+    from bench.sim.scene import UnsettledScene
 
     cfg = SceneConfig()
     unsettled = 0

@@ -1,4 +1,4 @@
-"""bench.stats and bench.compare on hand-made numbers and hand-made run folders."""
+"""bench.stats and bench.results.compare on hand-made numbers and hand-made run folders."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 import pytest
 from scipy.stats import binom, binomtest
 
-from bench.compare import compare_runs, format_compare
+from bench.results.compare import compare_runs, format_compare
 from bench.errors import BenchError
 from bench.stats import (main, mcnemar_exact, mcnemar_power, pairs_needed, two_proportion_pairs_needed,
                          wilson_interval)

@@ -5,14 +5,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from bench.sim.robot import ROBOTS
+
 from bench.grasp import Rectangle
 from bench.objects.sets import find_object, resolve_set
-from bench.scene import SceneConfig, make_scene
-from bench.single_trial import run_given_grasp
-from bench.trial import FAILURE_REASONS, TrialConfig, TrialEnv
+from bench.sim.scene import SceneConfig, make_scene
+from bench.commands.trial import run_given_grasp
+from bench.sim.trial import FAILURE_REASONS, TrialConfig, TrialEnv
 from trial_helpers import horizontal_axes, line_across
 
-ROBOTS = ("floating", "ur5")
 
 
 def _box_scene(shapes, seed=0):
@@ -135,7 +136,7 @@ def test_sim_error_is_detected(shapes, box_env):
 
 
 def test_policy_error_is_recorded_not_raised(shapes, box_env):
-    from bench.runner import run_one
+    from bench.commands.run import run_one
 
     class Broken:
         def plan(self, obs):
@@ -149,7 +150,7 @@ def test_policy_error_is_recorded_not_raised(shapes, box_env):
 def test_no_success_without_the_object_leaving_the_table(shapes):
     """Across many random grasps, every success lifted the object clear of the table."""
     from policies.baselines import RandomAntipodal
-    from bench.runner import run_one
+    from bench.commands.run import run_one
 
     box = shapes["cylinder_r3_h12"]
     env = TrialEnv(box, SceneConfig(), TrialConfig(robot="floating"))

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 
 from bench.camera import world_to_pixel
-from bench.scene import SceneConfig
+from bench.sim.scene import SceneConfig
 
 
 def body_axes(scene) -> np.ndarray:

@@ -16,11 +16,11 @@ from __future__ import annotations
 
 from itertools import combinations
 
-from bench.compare import compare_runs
+from bench.results.compare import compare_runs
 from bench.errors import BenchError
 from bench.report.figures import crop_around, draw_grasp, failure_chart, jpeg, read_rgb
 from bench.report.load import RunFolder
-from bench.results import file_safe, summarize, trial_stem
+from bench.results.summary import file_safe, summarize, trial_stem
 from bench.stats import wilson_interval
 
 THUMB_PX = 96

@@ -6,9 +6,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from bench.compare import read_trials_lines
+from bench.results.compare import read_trials_lines
 from bench.errors import BenchError
-from bench.results import OBSERVATIONS_DIR, VIDEOS_DIR, read_json, summarize, trial_stem
+from bench.results.summary import OBSERVATIONS_DIR, VIDEOS_DIR, read_json, summarize, trial_stem
 
 
 

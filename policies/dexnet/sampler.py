@@ -4,7 +4,7 @@ As GQ-CNN's sampler finds grasps (Mahler et al. 2017; the gqcnn replication conf
 1. the depth image is smoothed (Gaussian, sigma 1 px) and down-sampled 2x;
 2. edge pixels are where the depth gradient exceeds 0.0025 m per (down-sampled) pixel, near
    the object; their outward surface normals point downhill. The gradients are the labelling
-   sampler's (bench.dataset.sampler.height_gradients: height above the table, Sobel), one
+   sampler's (bench.labelling.sampler.height_gradients: height above the table, Sobel), one
    code for both;
 3. pairs of edge pixels whose connecting line lies inside the friction cone (mu 0.8) of both
    normals, pointing into the object at both ends, and whose width fits the gripper, are
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from bench.dataset.sampler import height_gradients
+from bench.labelling.sampler import height_gradients
 
 
 @dataclass(frozen=True)

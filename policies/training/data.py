@@ -1,5 +1,5 @@
 """Training images from a data set folder (`bench dataset` output or a Jacquard folder),
-read through bench.datasets, and the object-wise split of its splits.json."""
+read through bench.data, and the object-wise split of its splits.json."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from bench.dataset.splits import make_splits
-from bench.datasets.jacquard import iter_jacquard
+from bench.data.splits import make_splits
+from bench.data.jacquard import iter_jacquard
 from bench.errors import BenchError
 from bench.grasp import Rectangle
 

@@ -1,0 +1,179 @@
+"""`bench eval-rect`: the rectangle metric on a labelled dataset, and, on the same scenes,
+how often it agrees with a simulated trial.
+
+A prediction is correct when the policy's top-ranked grasp has IoU > 25% and an angle
+difference < 30 degrees with any ground-truth rectangle of the image (Cornell/Jacquard's
+metric, bench.metrics.rect). Images without any ground-truth grasp are skipped and counted.
+For data made by `bench dataset` (it has scenes.jsonl), the same top grasp is also executed
+in its scene with the benchmark's trial (floating gripper by default, as the labels were
+made), so the two metrics are measured on the same predictions.
+For real Jacquard folders (no scenes.jsonl) intrinsics are unknown: policies get graspbench's
+default camera intrinsics scaled to the image size, and no simulation is run.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from bench.labelling.generate import image_records
+from bench.data.jacquard import iter_jacquard, read_depth, read_grasps_txt, read_mask, read_rgb
+from bench.errors import BenchError
+from bench.grasp import as_rectangle
+from bench.metrics.rect import rect_correct, rect_iou
+from bench.objects.asset import build_object
+from bench.objects.sets import find_object, resolve_set
+from bench.policy import PolicyInput, load_policy
+from bench.provenance import git_commit, package_versions
+from bench.results.summary import summarize, write_summary, write_tables
+from bench.sim.scene import SceneConfig, make_scene
+from bench.commands.trial import nearest_jaw_size
+from bench.sim.trial import TrialConfig, TrialEnv
+
+
+@dataclass(frozen=True)
+class RectEvalConfig:
+    policy: str = "centroid"
+    policy_options: dict[str, str] = field(default_factory=dict)
+    split: str = "test"  # train | val | test | all
+    split_kind: str = "object_wise"  # object_wise | image_wise
+    allow_mask: bool = True
+    simulate: bool = True
+    robot: str = "floating"
+    iou_threshold: float = 0.25
+    angle_threshold_deg: float = 30.0
+    units: str | None = None  # None: the units the dataset was made with
+    friction: float | None = None  # None: the friction the dataset was made with
+    physics: str = "anti-slip"
+
+
+def _selected(data: Path, cfg: RectEvalConfig) -> set[str] | None:
+    if cfg.split == "all":
+        return None
+    path = data / "splits.json"
+    if not path.is_file():
+        raise BenchError(f"{data}: no splits.json (use --split all for a folder without splits)")
+    splits = json.loads(path.read_text())
+    try:
+        return set(splits[cfg.split_kind]["images"][cfg.split])
+    except KeyError:
+        raise BenchError(f"{path}: no {cfg.split_kind} split '{cfg.split}'") from None
+
+
+def _generated_samples(data: Path, chosen: set[str] | None):
+    for rec in image_records(data / "scenes.jsonl"):
+        key = f"{rec['folder']}/{rec['image']}"
+        if chosen is not None and key not in chosen:
+            continue
+        prefix = data / rec["folder"] / rec["image"]
+        rgb = read_rgb(Path(f"{prefix}_RGB.png"))
+        depth = read_depth(Path(f"{prefix}_perfect_depth.tiff"), rgb.shape[:2])
+        mask = read_mask(Path(f"{prefix}_mask.png"), rgb.shape[:2])
+        truths = read_grasps_txt(f"{prefix}_grasps.txt")
+        yield key, rec, PolicyInput(rgb, depth, mask, np.array(rec["K"]), np.array(rec["cam_pose"])), truths
+
+
+def _jacquard_samples(data: Path):
+    from bench.camera import CameraConfig
+
+    for s in iter_jacquard(data):
+        h, w = s.rgb.shape[:2]
+        cam = CameraConfig(width=w, image_height=h)
+        depth = s.depth if s.depth is not None else np.zeros((h, w), np.float32)
+        yield f"{s.object_id}/{s.image_id}", {"object": s.object_id}, PolicyInput(s.rgb, depth, s.mask, cam.K, cam.pose), s.grasps
+
+
+class _Simulator:
+    """Runs a predicted grasp in its recorded scene; one model per object and jaw size."""
+
+    def __init__(self, cfg: RectEvalConfig, data: Path) -> None:
+        from bench.sim.scene import PHYSICS_PROFILES
+
+        made = json.loads((data / "dataset.json").read_text())["config"] if (data / "dataset.json").is_file() else {}
+        self.units = cfg.units if cfg.units is not None else made.get("units")
+        friction = cfg.friction if cfg.friction is not None else made.get("scene", {}).get("physics", {}).get(
+            "friction", PHYSICS_PROFILES[cfg.physics].friction)
+        self.cfg = cfg
+        self.scene_cfg = SceneConfig(physics=replace(PHYSICS_PROFILES[cfg.physics], friction=friction))
+        self._envs: dict[tuple[str, float], TrialEnv] = {}
+
+    def run(self, rec: dict, rect, obs: PolicyInput) -> tuple[bool, str | None]:
+        obj_key = rec["object"]
+        scene_depth = float(np.median(obs.depth))
+        jaw = nearest_jaw_size(rect.jaw, obs.K, scene_depth)
+        if (obj_key, jaw) not in self._envs:
+            if len(self._envs) > 10:
+                self._envs.clear()
+            obj = build_object(find_object(resolve_set(rec["objects"], self.units), obj_key))
+            tc = TrialConfig(robot=self.cfg.robot)
+            self._envs[(obj_key, jaw)] = TrialEnv(obj, self.scene_cfg, replace(tc, gripper=replace(tc.gripper, jaw=jaw)))
+        env = self._envs[(obj_key, jaw)]
+        scene = make_scene(env.obj, rec["scene_seed"], self.scene_cfg)
+        env.reset(scene)
+        result = env.execute([rect], env.observe())
+        return result.success, result.reason
+
+
+def eval_rect(cfg: RectEvalConfig, data: Path, out: Path, show_progress: bool = True) -> dict:
+    if not data.is_dir():
+        raise BenchError(f"{data}: not a directory")
+    generated = (data / "scenes.jsonl").is_file()
+    chosen = _selected(data, cfg) if generated or cfg.split != "all" else None
+    samples = _generated_samples(data, chosen) if generated else _jacquard_samples(data)
+    policy = load_policy(cfg.policy, cfg.policy_options)
+    sim = _Simulator(cfg, data) if generated and cfg.simulate else None
+    rows, skipped = [], 0
+    for key, rec, obs, truths in tqdm(list(samples), desc=f"eval-rect {cfg.policy}", unit="img",
+                                      file=sys.stderr, disable=not show_progress):
+        if not truths:
+            skipped += 1
+            continue
+        if not cfg.allow_mask:
+            obs = replace(obs, mask=None)
+        if hasattr(policy, "reset"):
+            policy.reset(0)
+        try:
+            grasps = list(policy.plan(obs))
+        except Exception as exc:
+            grasps, err = [], f"{type(exc).__name__}: {exc}"
+        else:
+            err = ""
+        row = {"object": rec["object"], "image": key, "success": False, "reason": "no_grasp", "detail": err}
+        if grasps:
+            jaw_px = 0.02 * obs.K[0, 0] / float(np.median(obs.depth))
+            rect = as_rectangle(grasps[0], jaw_px)
+            ok = rect_correct(rect, truths, cfg.iou_threshold, cfg.angle_threshold_deg)
+            row.update(success=ok, reason=None if ok else "no_match", grasp=rect.line(),
+                       best_iou=round(max(rect_iou(rect, t) for t in truths), 4))
+            if sim is not None:
+                row["sim_success"], row["sim_reason"] = sim.run(rec, rect, obs)
+        rows.append(row)
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "trials.jsonl").open("w") as fh:
+        fh.writelines(json.dumps(r) + "\n" for r in rows)
+    header = {"metric_name": "Rectangle metric", "policy": cfg.policy, "policy_options": cfg.policy_options, "objects": str(data), "split": cfg.split,
+              "split_kind": cfg.split_kind, "allow_mask": cfg.allow_mask, "skipped_without_ground_truth": skipped,
+              "agreement_with_simulation": agreement(rows) if sim is not None else None,
+              "config": {**cfg.__dict__}, "versions": package_versions(), "git_commit": git_commit()}
+    if callable(getattr(policy, "describe", None)):
+        header["policy_info"] = policy.describe()
+    summary = summarize(rows, header)
+    write_summary(summary, out)
+    write_tables(summary, out)
+    return summary
+
+
+def agreement(rows: list[dict]) -> dict:
+    sim_rows = [r for r in rows if "sim_success" in r]
+    m = {"rect_correct_sim_success": 0, "rect_correct_sim_fail": 0, "rect_wrong_sim_success": 0, "rect_wrong_sim_fail": 0}
+    for r in sim_rows:
+        m[f"rect_{'correct' if r['success'] else 'wrong'}_sim_{'success' if r['sim_success'] else 'fail'}"] += 1
+    n = len(sim_rows)
+    sim_k = sum(r["sim_success"] for r in sim_rows)
+    return {**m, "simulated": n, "sim_success_rate": round(sim_k / n, 4) if n else None,
+            "agreement": round((m["rect_correct_sim_success"] + m["rect_wrong_sim_fail"]) / n, 4) if n else None}

@@ -1,0 +1,59 @@
+"""`bench trial`: one given grasp in one scene, the debugging and label-replay tool."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from bench.errors import BenchError
+from bench.grasp import Rectangle
+from bench.objects.asset import build_object
+from bench.objects.sets import find_object, resolve_set
+from bench.sim.robot.gripper import JAW_SIZES
+from bench.sim.render import shared_renderer
+from bench.sim.scene import SIDE_CAMERA, SceneConfig, make_scene
+from bench.sim.trial import TrialConfig, TrialEnv
+
+
+def nearest_jaw_size(jaw_px: float, K: np.ndarray, depth: float) -> float:
+    metres = jaw_px * depth / K[0, 0]
+    return min(JAW_SIZES, key=lambda j: abs(j - metres))
+
+
+def run_given_grasp(set_name: str, object_id: str, seed: int, line: str, robot: str = "ur5",
+                    jaw_m: float | None = None, scene_cfg: SceneConfig | None = None,
+                    trial_cfg: TrialConfig | None = None, frames: Path | None = None,
+                    units: str | None = None) -> dict:
+    """Execute one grasp line in one scene; with `frames`, save a side view after each phase."""
+    scene_cfg = scene_cfg or SceneConfig()
+    trial_cfg = replace(trial_cfg or TrialConfig(), robot=robot)
+    try:
+        rect = Rectangle.parse(line)
+    except ValueError as exc:
+        raise BenchError(f"--grasp: {exc}") from None
+    obj = build_object(find_object(resolve_set(set_name, units), object_id))
+    scene = make_scene(obj, seed, scene_cfg)
+    cam = scene_cfg.camera
+    if jaw_m is None:  # the line's jaw (pixels) picks the nearest of Jacquard's jaw sizes
+        jaw_m = nearest_jaw_size(rect.jaw, cam.K, cam.height - scene.object_pos[2])
+    trial_cfg = replace(trial_cfg, gripper=replace(trial_cfg.gripper, jaw=jaw_m))
+    env = TrialEnv(obj, scene_cfg, trial_cfg)
+    env.reset(scene)
+    obs = env.observe()
+    on_phase = None
+    if frames is not None:
+        frames.mkdir(parents=True, exist_ok=True)
+        renderer = shared_renderer(480, 360)
+        snap = lambda name: cv2.imwrite(  # noqa: E731
+            str(frames / f"{len(list(frames.glob('*.png'))):02d}_{name}.png"),
+            cv2.cvtColor(renderer.render(env.model, env.data, SIDE_CAMERA)[0], cv2.COLOR_RGB2BGR))
+        snap("start")
+        on_phase = snap
+    result = env.execute([rect], obs, on_phase=on_phase)
+    return {"object": object_id, "objects": set_name, "units": units, "friction": scene_cfg.physics.friction,
+            "scene_seed": seed, "robot": robot, "jaw_m": jaw_m,
+            "grasp": line, "scene_settled": scene.settled, "object_pose": scene.pose_dict(), **result.to_dict()}

@@ -1,0 +1,1 @@
+"""Reading and writing data sets: Jacquard and Cornell folders, splits, scenes.jsonl."""

@@ -1,1 +1,0 @@
-"""Jacquard-style datasets labelled by simulated trials."""

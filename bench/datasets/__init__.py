@@ -1,1 +1,0 @@
-"""Readers for public planar-grasp data sets (Jacquard, Cornell) into GraspSample."""

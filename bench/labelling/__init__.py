@@ -1,0 +1,1 @@
+"""Labelling images by simulated trials (bench dataset): candidate sampling, generation, replay, agreement."""

@@ -1,0 +1,247 @@
+"""`bench dataset`: Jacquard-style images labelled by simulated trials.
+
+Per scene (object, pose k): render RGB-D and mask, sample candidates (bench.labelling.sampler),
+run each with the labelling trial (floating gripper, 2 cm jaw; shortened: it starts at the
+pre-grasp pose and stops after the lift, see TrialConfig.start_at_pregrasp/stop_after_lift;
+its agreement with the full trial is measured by `python -m bench.labelling.agreement`), and
+retest every success with each of Jacquard's jaw sizes. Files, per image, in Jacquard's
+layout: `<id>/<k>_<id>_{RGB.png, perfect_depth.tiff, mask.png, grasps.txt, candidates.jsonl}`
+plus the top-level `scenes.jsonl` (everything `bench trial` needs to replay a label),
+`splits.json` and `dataset.json` (config, seed, versions).
+
+Each image is a pure function of (object, k, config, seed), so generation can stop anywhere:
+files are written under temporary names and renamed, an image counts as done once its
+line is in scenes.jsonl, and a rerun redoes only what is missing.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+from bench.labelling.sampler import SamplerConfig, sample_candidates
+from bench.data.splits import make_splits
+from bench.cache import write_atomic as _write_atomic
+from bench.errors import BenchError
+from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
+from bench.grasp import Rectangle
+from bench.objects.asset import build_object
+from bench.objects.sets import ObjectSpec, resolve_set
+from bench.results.summary import file_safe
+from bench.provenance import git_commit, package_versions
+from bench.results.summary import is_crashed, read_trials
+from bench.sim.robot.gripper import JAW_SIZES
+from bench.commands.run import scene_seed
+from bench.sim.scene import SceneConfig, build_scene_model
+from bench.sim.scene_cache import scene_key, settled_scene
+from bench.sim.trial import TrialConfig, TrialEnv
+
+
+def labelling_trial() -> TrialConfig:
+    """The benchmark's floating trial up to the lift, with the same timings: shorter
+    timings or lifts changed outcomes (collision, slipped) on marginal grasps; the move and
+    the drop are what is left out (half the simulated time)."""
+    return TrialConfig(robot="floating", start_at_pregrasp=True, stop_after_lift=True)
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    objects: str = "random"
+    units: str | None = None  # a folder's units or sizing profile (bench.objects.sets)
+    scenes_per_object: int = 2
+    seed: int = 0
+    limit: int = 0
+    sampler: SamplerConfig = field(default_factory=SamplerConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    trial: TrialConfig = field(default_factory=labelling_trial)
+    jaw_sizes: tuple[float, ...] = JAW_SIZES
+
+
+def _rounded(r: Rectangle) -> Rectangle:
+    """Exactly what grasps.txt will hold, so that a label replays the simulated grasp."""
+    return Rectangle.parse(r.line(), r.score)
+
+
+def jaw_px(jaw_m: float, K: np.ndarray, depth: float) -> float:
+    return round(jaw_m * K[0, 0] / depth, 2)
+
+
+@dataclass
+class _ObjectLabelling:
+    """A worker's models for one object, shared by its images: one per jaw size, each
+    compiled when first needed (an object without a positive never needs the retests')."""
+    obj: object = None
+    scene_model: object = None
+    cfg: DatasetConfig | None = None
+    envs: dict = field(default_factory=dict)
+    rejected: str = ""
+    scene_key: str = ""  # bench.sim.scene_cache.scene_key: its scenes' cache key
+
+    def env(self, jaw: float) -> TrialEnv:
+        if jaw not in self.envs:
+            trial = replace(self.cfg.trial, gripper=replace(self.cfg.trial.gripper, jaw=jaw))
+            self.envs[jaw] = TrialEnv(self.obj, self.cfg.scene, trial, alone_model=self.scene_model)
+        return self.envs[jaw]
+
+
+def open_object(spec: ObjectSpec, cfg: DatasetConfig) -> _ObjectLabelling:
+    try:
+        obj = build_object(spec)
+        _, scene_model = build_scene_model(obj, cfg.scene)
+    except BenchError as exc:
+        return _ObjectLabelling(rejected=str(getattr(exc, "problem", exc)))
+    return _ObjectLabelling(obj, scene_model, cfg, scene_key=scene_key(obj, cfg.scene))
+
+
+def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path, models: _ObjectLabelling | None = None) -> dict:
+    """Render, sample, label and write one image; returns its scenes.jsonl record."""
+    models = models or open_object(spec, cfg)
+    if models.rejected:
+        raise BenchError(models.rejected)
+    obj = models.obj
+    seed = scene_seed(cfg.seed, spec.id, k)
+    scene = settled_scene(obj, seed, cfg.scene, models.scene_model, models.scene_key)
+    base_jaw = cfg.trial.gripper.jaw
+    env = models.env(min(cfg.jaw_sizes, key=lambda j: abs(j - base_jaw)))
+    env.reset(scene)
+    obs = env.observe()
+    rng = np.random.default_rng(seed + 7919 * (k + 1))
+    candidates = [_rounded(c) for c in sample_candidates(obs.depth, obs.mask, obs.K, rng, cfg.sampler)]
+    obj_depth = float(np.median(obs.depth[obs.mask])) if obs.mask.any() else float(obs.depth.max())
+    lines: list[str] = []
+    rows: list[dict] = []
+    for i, cand in enumerate(candidates):
+        env.reset(scene)
+        first = env.execute([cand], obs)
+        row = {"index": i, "grasp": cand.line(), "success": first.success, "reason": first.reason,
+               "detail": first.detail, "jaw_m": base_jaw, "working_jaws_m": []}
+        if first.success:  # Jacquard's retest: every jaw size, a line per size that works
+            for j in cfg.jaw_sizes:
+                jenv = models.env(j)
+                ok = True if jenv is env else _retry(jenv, scene, obs, cand)
+                if ok:
+                    row["working_jaws_m"].append(j)
+                    jp = jaw_px(j, obs.K, obj_depth)
+                    lines.append(Rectangle(cand.x, cand.y, cand.theta_deg, cand.opening, jp).line())
+        rows.append(row)
+
+    safe = file_safe(spec.id)
+    folder = out / safe
+    folder.mkdir(parents=True, exist_ok=True)
+    prefix = folder / f"{k}_{safe}"
+    _write_atomic(Path(f"{prefix}_RGB.png"), lambda p: cv2.imwrite(str(p), cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR)))
+    _write_atomic(Path(f"{prefix}_perfect_depth.tiff"), lambda p: cv2.imwrite(str(p), obs.depth))
+    _write_atomic(Path(f"{prefix}_mask.png"), lambda p: cv2.imwrite(str(p), obs.mask.astype(np.uint8) * 255))
+    _write_atomic(Path(f"{prefix}_grasps.txt"), lambda p: p.write_text("".join(line + "\n" for line in lines)))
+    _write_atomic(Path(f"{prefix}_candidates.jsonl"),
+                  lambda p: p.write_text("".join(json.dumps(r) + "\n" for r in rows)))
+    return {"object": spec.id, "folder": safe, "image": f"{k}_{safe}", "pose": k, "scene_seed": seed,
+            "objects": cfg.objects, "K": obs.K.tolist(), "cam_pose": obs.cam_pose.tolist(),
+            "object_pose": scene.pose_dict(), "candidates": len(rows),
+            "positives": sum(r["success"] for r in rows), "grasp_lines": len(lines)}
+
+
+def _retry(env: TrialEnv, scene, obs, cand: Rectangle) -> bool:
+    env.reset(scene)
+    return env.execute([cand], obs).success
+
+
+@dataclass
+class LabelJob:
+    """`bench dataset`'s work for bench.execution: a task per object, a unit per image."""
+    cfg: DatasetConfig
+    out: Path
+    name: str = "label"
+
+    def setup(self) -> None:
+        pass
+
+    def open(self, task: Task) -> _ObjectLabelling:
+        return open_object(task.payload, self.cfg)
+
+    def _skip(self, spec: ObjectSpec, k: int, why: str, detail: str) -> UnitResult:
+        return UnitResult({"object": spec.id, "pose": k, "scene_seed": scene_seed(self.cfg.seed, spec.id, k),
+                           "skipped": why, "detail": detail}, messages=[f"{why} {spec.id} {k}: {detail}"])
+
+    def run(self, ctx: _ObjectLabelling, task: Task, k: int) -> UnitResult:
+        t0 = time.perf_counter()
+        try:
+            record = label_image(task.payload, k, self.cfg, self.out, ctx)
+        except BenchError as exc:
+            return self._skip(task.payload, k, "rejected", str(getattr(exc, "problem", exc)))
+        return UnitResult(record, {"seconds": round(time.perf_counter() - t0, 3)})
+
+    def crashed(self, task: Task, k: int, detail: str) -> UnitResult:
+        return self._skip(task.payload, k, "crashed", detail)
+
+
+def image_records(path: Path) -> list[dict]:
+    """scenes.jsonl's labelled images (without the lines of rejected or crashed scenes)."""
+    return [r for r in read_trials(path) if "skipped" not in r]
+
+
+def _identity(config: dict) -> dict:
+    """What every image depends on; --limit and --scenes-per-object only choose which images
+    exist, so a dataset can be extended in place."""
+    return {k: v for k, v in config.items() if k not in ("limit", "scenes_per_object")}
+
+
+def _legacy_config(out: Path) -> dict | None:
+    meta = out / "dataset.json"  # folders made before config.json kept it only here
+    return json.loads(meta.read_text())["config"] if meta.is_file() else None
+
+
+def generate(cfg: DatasetConfig, out: Path, execution: ExecConfig | None = None, show_progress: bool = True) -> dict:
+    execution = execution or ExecConfig()
+    specs = resolve_set(cfg.objects, cfg.units)
+    if cfg.limit:
+        specs = specs[: cfg.limit]
+    out = Path(out).resolve()
+    config_doc = json.loads(json.dumps(asdict(cfg)))
+    folder = RunFolder(out, config_doc, _identity, records="scenes.jsonl", extras="timings.jsonl",
+                       legacy_config=_legacy_config)
+    for stale in out.rglob("*.tmp.*") if out.is_dir() else ():
+        stale.unlink()  # half-written files of an interrupted run
+    finished = folder.open()
+    tasks = [Task(s.id, s, tuple(k for k in range(cfg.scenes_per_object) if (s.id, k) not in finished)) for s in specs]
+    order = sorted((s.id, k) for s in specs for k in range(cfg.scenes_per_object))  # scenes.jsonl's order
+    todo = sum(len(t.units) for t in tasks)
+    bar = progress_bar(len(order), len(order) - todo, "label", "img", show_progress)
+    t0 = time.perf_counter()
+    n_cand = 0
+
+    def on_result(task: Task, unit, res: UnitResult) -> None:
+        nonlocal n_cand
+        folder.append(res.record, res.extra)
+        n_cand += res.record.get("candidates", 0)
+        bar.set_postfix_str(f"{60 * n_cand / max(time.perf_counter() - t0, 1e-9):.0f} candidates/min", refresh=False)
+
+    try:
+        stats = execute(LabelJob(cfg, out), tasks, execution, on_result, bar)
+    finally:
+        folder.close()
+        bar.close()
+    wall = time.perf_counter() - t0
+    rows = folder.finalize(order)
+    records = [r for r in rows if "skipped" not in r]
+    splits = make_splits([(r["object"], f"{r['folder']}/{r['image']}") for r in records], cfg.seed)
+    _write_atomic(out / "splits.json", lambda p: p.write_text(json.dumps(splits, indent=1) + "\n"))
+    skipped = {f"{r['object']} {r['pose']}": f"{r['skipped']}: {r['detail']}" for r in rows
+               if "skipped" in r and not is_crashed(r)}
+    crashed = {f"{r['object']} {r['pose']}": r["detail"] for r in rows if is_crashed(r)}
+    meta = {"config": config_doc, "seed": cfg.seed, "versions": package_versions(), "git_commit": git_commit(),
+            "images": len(records), "candidates": sum(r["candidates"] for r in records),
+            "positives": sum(r["positives"] for r in records), "grasp_lines": sum(r["grasp_lines"] for r in records),
+            "rejected": skipped, "crashed": len(crashed), "crashed_units": crashed}
+    _write_atomic(out / "dataset.json", lambda p: p.write_text(json.dumps(meta, indent=1) + "\n"))
+    work_s = sum(r.get("seconds", 0.0) for r in read_trials(out / "timings.jsonl"))
+    stats_doc = {"this_run": {"images": todo, "candidates": n_cand, "wall_s": round(wall, 1),
+                              "execution": execution.describe(), "retried": stats.retried, "crashed": stats.crashed,
+                              "candidates_per_min": round(60 * n_cand / wall, 1) if wall > 0 else None},
+                 "all_images_work_s": round(work_s, 1)}
+    (out / "generation_stats.json").write_text(json.dumps(stats_doc, indent=1) + "\n")
+    return {**meta, **stats_doc}

@@ -1,0 +1,1 @@
+"""Measurement scripts (python -m bench.measure.X): performance, planning latency, sensitivity, IK."""

@@ -1,0 +1,340 @@
+"""`make perf`: the harness against its physics limit, on this machine, in one run.
+
+    python -m bench.measure.perf [--limit 0] [--poses 5] [--memory-trials 5000] [--out results/baselines/perf]
+
+Writes OUT/perf.json and OUT/perf.md (the README quotes the table). Measured:
+- physics limit: the trial phases' own mj_step calls, recorded during a run and replayed
+  alone (same models, same start states, same controls: the replay ends in the same states),
+  as trials per minute on one core;
+- end to end: `bench run` with `centroid` and 1 worker (observations saved, as by default),
+  wall clock from start to summary (worker start-up included), and its ratio to the physics
+  limit; the same with 2 workers, and the speed-up. These runs find the scenes, models and
+  meshes cached by the run before them (as every run after a machine's first does); the
+  first run on an empty cache is measured too;
+- labelling: `bench dataset` candidates per minute with 1 worker (`make data`'s settings,
+  caches filled as above), against the same labelling trials' physics alone;
+- memory: each worker's resident memory over a long run (timings.jsonl records it per
+  trial): the peak against the level after its first 5% of trials;
+- planning: the median latency of every shipped policy on one thread (as in a worker).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import time
+from collections import defaultdict
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from tempfile import TemporaryDirectory
+
+import mujoco
+import numpy as np
+
+import bench.sim.trial
+from bench.labelling.generate import DatasetConfig, generate
+from bench.execution import ExecConfig
+from bench.provenance import git_commit
+from bench.results.summary import read_trials
+from bench.commands.run import RunConfig, run_benchmark
+
+SHIPPED = ("centroid", "random", "ddnet", "dexnet", "dexnet-analytic", "ggcnn", "grconvnet")
+_PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_START = mujoco.mjtState.mjSTATE_INTEGRATION | mujoco.mjtState.mjSTATE_WARMSTART
+
+
+@dataclass
+class _Segment:
+    """Consecutive mj_step calls on one (model, data) with nothing else changing the state."""
+    model: mujoco.MjModel
+    start: np.ndarray
+    ctrls: list = field(default_factory=list)
+    ranges: list = field(default_factory=list)  # the finger drive's joint ranges (a ratchet) when they changed
+    nsteps: list = field(default_factory=list)
+    end: np.ndarray | None = None
+
+
+class _Tape:
+    """Stands in for the `mujoco` module inside bench.sim.trial: records every mj_step."""
+
+    def __init__(self) -> None:
+        self.segments: list[_Segment] = []
+        self._last: tuple[int, int] | None = None
+        self._range: np.ndarray | None = None
+
+    def __getattr__(self, name: str):
+        return getattr(mujoco, name)
+
+    def _state(self, m: mujoco.MjModel, d: mujoco.MjData, sig: int) -> np.ndarray:
+        out = np.empty(mujoco.mj_stateSize(m, sig))
+        mujoco.mj_getState(m, d, out, sig)
+        return out
+
+    def mj_step(self, m: mujoco.MjModel, d: mujoco.MjData, nstep: int = 1) -> None:
+        seg = self.segments[-1] if self.segments else None
+        if seg is None or self._last != (id(m), id(d)) or \
+                not np.array_equal(self._state(m, d, _PHYSICS), seg.end):
+            seg = _Segment(m, self._state(m, d, _START))
+            self.segments.append(seg)
+            self._last = (id(m), id(d))
+            self._range = None
+        changed = self._range is None or not np.array_equal(self._range, m.jnt_range)
+        self._range = m.jnt_range.copy() if changed else self._range
+        seg.ranges.append(self._range if changed else None)
+        seg.ctrls.append(d.ctrl.copy())
+        seg.nsteps.append(nstep)
+        mujoco.mj_step(m, d, nstep)
+        seg.end = self._state(m, d, _PHYSICS)
+
+
+@contextmanager
+def recording() -> Iterator[_Tape]:
+    tape = _Tape()
+    bench.sim.trial.mujoco = tape
+    try:
+        yield tape
+    finally:
+        bench.sim.trial.mujoco = mujoco
+
+
+def replay(tape: _Tape) -> tuple[float, float, int]:
+    """Seconds to replay every segment (plain stepping), the fraction that ended in the
+    recorded state, and the number of steps."""
+    datas: dict[int, mujoco.MjData] = {}
+    exact, steps, seconds = 0, 0, 0.0
+    end = np.empty(0)
+    for seg in tape.segments:
+        d = datas.setdefault(id(seg.model), mujoco.MjData(seg.model))
+        mujoco.mj_setState(seg.model, d, seg.start, _START)
+        t0 = time.perf_counter()
+        for ctrl, rng, n in zip(seg.ctrls, seg.ranges, seg.nsteps):
+            d.ctrl[:] = ctrl
+            if rng is not None:
+                seg.model.jnt_range[:] = rng
+            mujoco.mj_step(seg.model, d, n)
+        seconds += time.perf_counter() - t0
+        steps += sum(seg.nsteps)
+        end = np.empty(mujoco.mj_stateSize(seg.model, _PHYSICS))
+        mujoco.mj_getState(seg.model, d, end, _PHYSICS)
+        exact += bool(np.array_equal(end, seg.end))
+    return seconds, exact / max(1, len(tape.segments)), steps
+
+
+def _trials(out: Path) -> int:
+    return sum(1 for r in read_trials(out / "trials.jsonl") if "skipped" not in r)
+
+
+@contextmanager
+def empty_cache() -> Iterator[None]:
+    """An empty cache root (no settled scenes, compiled models or loaded meshes) for this
+    process and its workers; the YCB decompositions ship in assets/, so CoACD never runs."""
+    old = os.environ.get("GRASPBENCH_CACHE")
+    with TemporaryDirectory() as tmp:
+        os.environ["GRASPBENCH_CACHE"] = tmp
+        try:
+            yield
+        finally:
+            if old is None:
+                del os.environ["GRASPBENCH_CACHE"]
+            else:
+                os.environ["GRASPBENCH_CACHE"] = old
+
+
+def benchmark_rates(robot: str, limit: int, poses: int) -> dict:
+    cfg = RunConfig(policy="centroid", objects="ycb", poses=poses, limit=limit, robot=robot)
+    with TemporaryDirectory() as tmp:
+        with empty_cache():  # a first run on a machine: every scene settled, every model compiled
+            t0 = time.perf_counter()
+            run_benchmark(cfg, Path(tmp) / "cold", show_progress=False, execution=ExecConfig(workers=1))
+            cold_wall = time.perf_counter() - t0
+        with recording() as tape:  # this run fills the caches the runs below use, as any earlier run would
+            run_benchmark(cfg, Path(tmp) / "rec", show_progress=False, save_observations=False)
+        n = _trials(Path(tmp) / "rec")
+        physics_s, exact, steps = replay(tape)
+        walls, files = {}, {}
+        for workers in (1, 2):
+            out = Path(tmp) / f"w{workers}"
+            t0 = time.perf_counter()
+            run_benchmark(cfg, out, show_progress=False, execution=ExecConfig(workers=workers))
+            walls[workers] = time.perf_counter() - t0
+            files[workers] = (out / "trials.jsonl").read_bytes()
+        means = json.loads((Path(tmp) / "w1" / "timings.json").read_text())["timing_means_s"]
+    limit_rate = 60 * n / physics_s
+    e2e = 60 * n / walls[1]
+    return {"trials": n, "physics_steps_per_trial": round(steps / n), "replay_exact": round(exact, 4),
+            "physics_limit_trials_per_min": round(limit_rate), "end_to_end_trials_per_min_1_worker": round(e2e),
+            "end_to_end_vs_limit": round(e2e / limit_rate, 3),
+            "first_run_trials_per_min_1_worker": round(60 * n / cold_wall),
+            "first_run_vs_limit": round(60 * n / cold_wall / limit_rate, 3),
+            "end_to_end_trials_per_min_2_workers": round(60 * n / walls[2]),
+            "speedup_1_to_2_workers": round(walls[1] / walls[2], 2), "same_files_1_and_2_workers": files[1] == files[2],
+            "wall_s": {"first_run": round(cold_wall, 1), **{str(k): round(v, 1) for k, v in walls.items()}},
+            "mean_ms_per_trial": {k: round(1000 * v, 1) for k, v in means.items()}}
+
+
+def labelling_rates(limit: int, candidates: int) -> dict:
+    """`make data`'s settings (random objects, 2 scenes each) on the first `limit` objects."""
+    cfg = DatasetConfig(objects="random", scenes_per_object=2, limit=limit,
+                        sampler=replace(DatasetConfig().sampler, candidates=candidates))
+    with TemporaryDirectory() as tmp:
+        with recording() as tape:
+            meta = generate(cfg, Path(tmp) / "rec", show_progress=False)
+        physics_s, exact, steps = replay(tape)
+        t0 = time.perf_counter()
+        generate(cfg, Path(tmp) / "w1", execution=ExecConfig(workers=1), show_progress=False)
+        wall = time.perf_counter() - t0
+    limit_rate = 60 * meta["candidates"] / physics_s
+    rate = 60 * meta["candidates"] / wall
+    return {"images": meta["images"], "candidates": meta["candidates"], "positives": meta["positives"],
+            "replay_exact": round(exact, 4), "physics_limit_candidates_per_min": round(limit_rate),
+            "candidates_per_min_1_worker": round(rate), "labelling_vs_limit": round(rate / limit_rate, 3),
+            "wall_s": round(wall, 1)}
+
+
+def memory_growth(trials: int, workers: int) -> dict:
+    from bench.objects.sets import resolve_set
+
+    n_objects = len(resolve_set("ycb"))
+    cfg = RunConfig(policy="centroid", objects="ycb", poses=math.ceil(trials / n_objects), robot="floating")
+    with TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        run_benchmark(cfg, Path(tmp), show_progress=True, save_observations=False,
+                      execution=ExecConfig(workers=workers))
+        wall = time.perf_counter() - t0
+        rows = read_trials(Path(tmp) / "timings.jsonl")
+    by_worker: dict[int, list[tuple[int, float]]] = defaultdict(list)
+    for r in rows:  # timings.jsonl is in canonical order: put each worker's back in its own order
+        by_worker[r["worker_pid"]].append((r["worker_unit"], r["rss_mb"]))
+    objects_of = {(r["worker_pid"], r["worker_unit"]): r["object"] for r in rows}
+    per_worker = []
+    for pid, series in by_worker.items():
+        ordered = sorted(series)
+        rss = [m for _, m in ordered]
+        warm = rss[: max(1, len(rss) // 20)]
+        half = len(rss) // 2
+        # Within one object (its poses, models reused): a leak per trial would show here.
+        spans: dict[str, list[float]] = defaultdict(list)
+        for unit, m in ordered:
+            spans[objects_of[(pid, unit)]].append(m)
+        within = max(v[-1] - v[0] for v in spans.values())
+        per_worker.append({"trials": len(rss), "objects": len(spans), "after_first_5pct_mb": max(warm),
+                           "peak_mb": max(rss), "growth": round(max(rss) / max(warm) - 1, 4),
+                           "peak_second_half_vs_first_half": round(max(rss[half:]) / max(rss[:half]) - 1, 4),
+                           "largest_growth_within_an_object_mb": round(within, 1)})
+    return {"trials": len(rows), "workers": len(per_worker), "wall_s": round(wall, 1), "per_worker": per_worker,
+            "max_growth": max(w["growth"] for w in per_worker),
+            "same_39_objects_3_passes_rss_mb": object_churn(39, 3)}
+
+
+def _churn(n_objects: int, passes: int) -> list[float]:
+    """In a fresh process: build, compile, settle and render the first n YCB objects, one
+    after another and `passes` times over, as a worker meets objects; RSS after each pass."""
+    from bench.execution.backends import _trim_heap
+    from bench.objects.asset import build_object
+    from bench.objects.sets import resolve_set
+    from bench.commands.run import resident_mb, scene_seed
+    from bench.sim.scene import SceneConfig, UnsettledScene, build_scene_model
+    from bench.sim.scene_cache import scene_key, settled_scene
+    from bench.sim.trial import TrialConfig, TrialEnv
+
+    cfg, out = SceneConfig(), []
+    for _ in range(passes):
+        for spec in resolve_set("ycb")[:n_objects]:
+            _trim_heap()  # as a worker does between objects
+            obj = build_object(spec)
+            _, model = build_scene_model(obj, cfg)
+            env = TrialEnv(obj, cfg, TrialConfig(robot="floating"), alone_model=model)
+            for k in range(5):
+                try:
+                    env.reset(settled_scene(obj, scene_seed(0, spec.id, k), cfg, model, scene_key(obj, cfg)))
+                    env.observe()
+                    break
+                except UnsettledScene:
+                    continue
+        out.append(resident_mb())
+    return out
+
+
+def object_churn(n_objects: int = 39, passes: int = 3) -> list[float]:
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(1) as pool:
+        return pool.apply(_churn, (n_objects, passes))
+
+
+def planning_latency(n: int) -> dict:
+    from bench.measure.plan_latency import measure
+
+    return {p: measure(p, {}, n, threads=1)["median_ms"] for p in SHIPPED}
+
+
+def markdown(doc: dict) -> str:
+    b, lab, mem = doc["benchmark"], doc["labelling"], doc["memory"]
+    rows = ["| measure | figure | target |", "|---|---|---|"]
+    for robot, r in b.items():
+        rows += [f"| physics limit, {robot} (trial phases stepped alone, 1 core) | "
+                 f"{r['physics_limit_trials_per_min']:,} trials/min | |",
+                 f"| `bench run` centroid, {robot}, 1 worker | {r['end_to_end_trials_per_min_1_worker']:,} trials/min "
+                 f"= **{100 * r['end_to_end_vs_limit']:.0f}%** of the limit | >= 70% |",
+                 f"| the same, first run on a machine (empty cache) | "
+                 f"{r['first_run_trials_per_min_1_worker']:,} trials/min = {100 * r['first_run_vs_limit']:.0f}% | |",
+                 f"| the same, 2 workers | {r['end_to_end_trials_per_min_2_workers']:,} trials/min, "
+                 f"**{r['speedup_1_to_2_workers']:.2f}x** | >= 1.8x |"]
+    rows += [f"| labelling, 1 worker | {lab['candidates_per_min_1_worker']:,} candidates/min = "
+             f"**{100 * lab['labelling_vs_limit']:.0f}%** of its physics limit "
+             f"({lab['physics_limit_candidates_per_min']:,}) | >= 70% |",
+             f"| memory over {mem['trials']:,} trials, {mem['workers']} workers | peak "
+             f"{max(w['peak_mb'] for w in mem['per_worker']):.0f} MB per worker, growth "
+             f"**{100 * mem['max_growth']:.1f}%** | < 10% |",
+             "| the same: second half's peak vs the first half's; largest rise within one object's poses | "
+             f"{100 * max(w['peak_second_half_vs_first_half'] for w in mem['per_worker']):+.1f}%; "
+             f"{max(w['largest_growth_within_an_object_mb'] for w in mem['per_worker']):.1f} MB | |",
+             "| one process meeting the same 39 objects 3 times (built, compiled, settled, rendered): RSS after each "
+             "pass | " + " / ".join(f"{m:.0f}" for m in mem["same_39_objects_3_passes_rss_mb"]) + " MB | |"]
+    rows.append("| planning, median, 1 thread | " + ", ".join(f"{p} {ms:.1f} ms" for p, ms in doc["planning_ms"].items())
+                + " | |")
+    return "\n".join(rows) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--limit", type=int, default=0, help="YCB objects in the rate runs (0: all 78)")
+    parser.add_argument("--poses", type=int, default=5)
+    parser.add_argument("--label-objects", type=int, default=5)
+    parser.add_argument("--candidates", type=int, default=48)
+    parser.add_argument("--memory-trials", type=int, default=5000)
+    parser.add_argument("--plan-observations", type=int, default=30)
+    parser.add_argument("--out", default="results/baselines/perf")
+    parser.add_argument("--only", choices=["memory"], default=None,
+                        help="re-measure one part, keeping the others in OUT/perf.json")
+    args = parser.parse_args()
+    out = Path(args.out)
+    if args.only == "memory":
+        doc = json.loads((out / "perf.json").read_text())
+        doc["memory"] = memory_growth(args.memory_trials, workers=2)
+        doc["memory"]["git_commit"] = git_commit()
+        (out / "perf.json").write_text(json.dumps(doc, indent=1) + "\n")
+        (out / "perf.md").write_text(markdown(doc))
+        print(markdown(doc))
+        return
+    doc = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
+                       "mujoco": mujoco.__version__}, "git_commit": git_commit(), "args": vars(args)}
+    doc["benchmark"] = {robot: benchmark_rates(robot, args.limit, args.poses) for robot in ("floating", "ur5")}
+    print(json.dumps(doc["benchmark"], indent=1), flush=True)
+    doc["labelling"] = labelling_rates(args.label_objects, args.candidates)
+    print(json.dumps(doc["labelling"], indent=1), flush=True)
+    doc["planning_ms"] = planning_latency(args.plan_observations)
+    doc["memory"] = memory_growth(args.memory_trials, workers=2)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "perf.json").write_text(json.dumps(doc, indent=1) + "\n")
+    (out / "perf.md").write_text(markdown(doc))
+    print(markdown(doc))
+
+
+if __name__ == "__main__":
+    main()

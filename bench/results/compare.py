@@ -1,0 +1,189 @@
+"""Compare two runs trial by trial: a paired 2x2 table and the exact McNemar test.
+
+Runs made with the same seed and objects meet the same scenes: a trial is identified by
+(object, pose, scene_seed), so each scene is tried once by each policy. Pairing removes the
+scene-to-scene variation (easy objects, awkward drops) that an unpaired comparison of two
+success rates must carry, which is why this test needs far fewer trials (bench/stats.py).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from bench.errors import BenchError
+from bench.results.summary import is_crashed, read_json
+from bench.stats import mcnemar_exact, wilson_interval
+
+Key = tuple[str, int, int]
+ALPHA = 0.05
+
+
+def read_trials_lines(path: Path) -> list[dict]:
+    """The trials of a trials.jsonl; a cut last line (an interrupted run) is skipped.
+
+    Only the last line can be cut (a resumed run rewrites the file without it), so a bad
+    line anywhere else means a damaged file and is an error, not something to drop silently.
+    """
+    lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
+    rows = []
+    for i, line in enumerate(lines):
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            if i == len(lines) - 1:
+                break
+            raise BenchError(f"{path}: line {i + 1} is not JSON (a damaged file?)") from None
+    return [r for r in rows if "skipped" not in r]  # scenes that never settled were never trials
+
+
+def outcomes_by_scene(rows: list[dict], source: str) -> dict[Key, bool]:
+    """success by (object, pose, scene_seed); BenchError on a malformed or repeated trial."""
+    success: dict[Key, bool] = {}
+    for row in rows:
+        try:
+            key = (str(row["object"]), int(row["pose"]), int(row["scene_seed"]))
+            ok = bool(row["success"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise BenchError(f"{source}: a trial lacks object/pose/scene_seed/success ({exc})") from None
+        if key in success:
+            raise BenchError(f"{source}: trial {key} appears twice")
+        success[key] = ok
+    return success
+
+
+def without_crashed(rows: list[dict], source: str, allow_crashed: bool) -> tuple[list[dict], set[Key]]:
+    """The rows that are trials, and the keys of the crashed units: a BenchError when there
+    are any, unless `allow_crashed` (they are then left out, as they are of summary.json)."""
+    crashed = [r for r in rows if is_crashed(r)]
+    if crashed and not allow_crashed:
+        raise BenchError(f"{source}: {len(crashed)} units crashed (harness faults, e.g. "
+                         f"{crashed[0].get('object')} {crashed[0].get('pose')}: {crashed[0].get('detail')}); "
+                         "rerun the run to retry them, or pass --allow-crashed to leave those scenes out")
+    keys = set(outcomes_by_scene(crashed, source)) if crashed else set()
+    return [r for r in rows if not is_crashed(r)], keys
+
+
+def _load_run(folder: Path, allow_crashed: bool = False) -> tuple[dict[Key, bool], dict[Key, str], dict, set[Key]]:
+    """success and object by trial key, the summary ({} if the run has none yet) and the
+    keys of crashed units (see without_crashed)."""
+    path = folder / "trials.jsonl"
+    if not path.is_file():
+        raise BenchError(f"{folder}: no trials.jsonl (not a `bench run` folder?)")
+    rows, crashed = without_crashed(read_trials_lines(path), str(folder), allow_crashed)
+    success = outcomes_by_scene(rows, str(path))
+    objects = {key: key[0] for key in success}
+    summary_path = folder / "summary.json"
+    # an interrupted run has trials but no summary yet
+    summary: dict = read_json(summary_path) if summary_path.is_file() else {}
+    if "policy" not in summary and rows:
+        summary["policy"] = rows[0].get("policy", "?")  # every trial records its policy too
+    return success, objects, summary, crashed
+
+
+def _side(folder: Path, summary: dict, success: dict[Key, bool], keys: list[Key]) -> dict:
+    k = sum(success[key] for key in keys)
+    n = len(keys)
+    lo, hi = wilson_interval(k, n)
+    policy = str(summary.get("policy", "?"))
+    return {"name": f"{policy} ({folder})", "policy": policy, "folder": str(folder),
+            "robot": summary.get("robot"), "successes": k, "rate": k / n, "ci95": [lo, hi]}
+
+
+def _config_differences(sa: dict, sb: dict) -> list[str]:
+    """Config keys that differ, apart from the policy and which trials were run: a scene or
+    trial setting that differs changes what a 'same scene' means."""
+    ca, cb = sa.get("config") or {}, sb.get("config") or {}
+    skip = {"policy", "limit", "poses"}
+    return sorted(k for k in set(ca) | set(cb) if k not in skip and ca.get(k) != cb.get(k))
+
+
+def compare_runs(run_a: Path, run_b: Path, allow_partial: bool = False, allow_crashed: bool = False) -> dict:
+    """Pair two runs' trials on (object, pose, scene_seed) and test A against B.
+
+    BenchError when a folder has no trials.jsonl, when no trial pairs up, when some
+    trial of one run has no partner in the other (unless allow_partial: then only the
+    pairs are compared and the counts left out are recorded in "unmatched"), or when a
+    run has crashed units (unless allow_crashed: a scene that crashed in either run is
+    then left out of both, and the counts are recorded in "crashed").
+    """
+    run_a, run_b = Path(run_a), Path(run_b)
+    succ_a, obj_a, sum_a, crashed_a = _load_run(run_a, allow_crashed)
+    succ_b, obj_b, sum_b, crashed_b = _load_run(run_b, allow_crashed)
+    for succ in (succ_a, succ_b):  # a scene with no outcome in one run pairs with nothing
+        for key in crashed_a | crashed_b:
+            succ.pop(key, None)
+    shared = sorted(succ_a.keys() & succ_b.keys())
+    only_a, only_b = len(succ_a) - len(shared), len(succ_b) - len(shared)
+    if not shared:
+        raise BenchError(f"{run_a} and {run_b}: no trial pairs up on (object, pose, scene_seed) "
+                         f"({len(succ_a)} and {len(succ_b)} trials); were they run with the same seed and objects?")
+    if (only_a or only_b) and not allow_partial:
+        raise BenchError(f"{run_a} and {run_b} are not of the same scenes: {only_a} trials of A and {only_b} "
+                         f"of B have no partner; allow a partial comparison to use the {len(shared)} that pair up")
+    table = {"both": 0, "a_only": 0, "b_only": 0, "neither": 0}
+    per_obj: dict[str, list[int]] = {}  # object -> [A successes, B successes, trials]
+    for key in shared:
+        a, b = succ_a[key], succ_b[key]
+        table["both" if a and b else "a_only" if a else "b_only" if b else "neither"] += 1
+        row = per_obj.setdefault(obj_a[key], [0, 0, 0])
+        row[0] += a
+        row[1] += b
+        row[2] += 1
+    side_a = _side(run_a, sum_a, succ_a, shared)
+    side_b = _side(run_b, sum_b, succ_b, shared)
+    rows = [{"object": o, "a_successes": ka, "b_successes": kb, "trials": n, "difference": (ka - kb) / n}
+            for o, (ka, kb, n) in per_obj.items()]
+    rows.sort(key=lambda r: (-abs(r["difference"]), r["object"]))  # ties: by name, for a stable table
+    return {"a": side_a, "b": side_b, "n": len(shared), "table": table,
+            "difference": side_a["rate"] - side_b["rate"],
+            "p_value": mcnemar_exact(table["a_only"], table["b_only"]),
+            "unmatched": {"a": only_a, "b": only_b},
+            "crashed": {"a": len(crashed_a), "b": len(crashed_b)},
+            "config_differences": _config_differences(sum_a, sum_b),
+            "per_object": rows}
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f}%"
+
+
+def format_compare(result: dict) -> str:
+    """Markdown: the paired 2x2 table, both rates with 95% intervals, the McNemar verdict,
+    and the objects on which A and B differ."""
+    a, b, t, n = result["a"], result["b"], result["table"], result["n"]
+    lines = [f"# A = `{a['name']}` vs B = `{b['name']}`: {n} paired trials", ""]
+    um = result.get("unmatched", {})
+    if um.get("a") or um.get("b"):
+        lines += [f"Partial comparison: {um['a']} trials of A and {um['b']} of B had no partner and were left out.", ""]
+    cr = result.get("crashed", {})
+    if cr.get("a") or cr.get("b"):
+        lines += [f"Crashed units: {cr['a']} in A and {cr['b']} in B; their scenes were left out of both runs.", ""]
+    if result.get("config_differences"):
+        lines += ["Note: the runs' configs differ in " + ", ".join(f"`{k}`" for k in result["config_differences"])
+                  + ".", ""]
+    lines += ["| | B success | B failure | total |", "|---|---|---|---|",
+              f"| **A success** | {t['both']} | {t['a_only']} | {t['both'] + t['a_only']} |",
+              f"| **A failure** | {t['b_only']} | {t['neither']} | {t['b_only'] + t['neither']} |",
+              f"| **total** | {t['both'] + t['b_only']} | {t['a_only'] + t['neither']} | {n} |", ""]
+    for tag, s in (("A", a), ("B", b)):
+        lo, hi = s["ci95"]
+        lines.append(f"- {tag}: {s['successes']}/{n} = {_pct(s['rate'])} (95% Wilson CI {_pct(lo)}-{_pct(hi)})")
+    p = result["p_value"]
+    lines.append(f"- Difference A - B: {100 * result['difference']:+.1f} points; "
+                 f"exact McNemar p = {p:.4g} ({t['a_only']} A-only vs {t['b_only']} B-only pairs)")
+    if p <= ALPHA:
+        better = "A" if t["a_only"] > t["b_only"] else "B"
+        lines.append(f"- Verdict: {better} is better at alpha {ALPHA:g}.")
+    else:
+        lines.append(f"- Verdict: no significant difference at alpha {ALPHA:g} "
+                     "(which is not evidence that they are equal).")
+    differ = [r for r in result["per_object"] if r["a_successes"] != r["b_successes"]]
+    lines += ["", "## Objects where A and B differ", ""]
+    if differ:
+        lines += ["| object | A | B | difference |", "|---|---|---|---|"]
+        lines += [f"| {r['object']} | {r['a_successes']}/{r['trials']} | {r['b_successes']}/{r['trials']} | "
+                  f"{100 * r['difference']:+.0f} pts |" for r in differ]
+    else:
+        lines.append("None: A and B have the same successes on every object.")
+    return "\n".join(lines) + "\n"

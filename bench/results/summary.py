@@ -1,0 +1,164 @@
+"""Result files of `bench run` and `bench eval-rect`: trials.jsonl, summary.json (one schema,
+built here by summarize()), and per_object.md/.csv (formatted from the summary).
+
+summary.json, SUMMARY_SCHEMA below: the header the command passes (what was run, its config,
+provenance from bench.provenance) plus what summarize() computes from the trials. Readers
+(bench report, bench gate, bench.results.tables) rely on the computed fields and `policy`.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from collections import Counter
+from pathlib import Path
+
+from bench.errors import BenchError
+from bench.provenance import objects_hash
+from bench.stats import wilson_interval
+
+# A run folder's per-trial outputs (bench run writes them, bench report reads them).
+OBSERVATIONS_DIR = "observations"  # <stem>.jpg: what the policy saw
+VIDEOS_DIR = "videos"  # <stem>.mp4: with --video
+
+
+def file_safe(object_id: str) -> str:
+    """Ids may hold slashes (paths in a folder set): make them one file-name component."""
+    return re.sub(r"[^A-Za-z0-9._-]", "_", object_id.replace("/", "__"))
+
+
+def trial_stem(object_id: str, pose: int) -> str:
+    """The file name (without extension) of one trial's outputs."""
+    return f"{file_safe(object_id)}_{int(pose)}"
+
+
+# field -> (type, meaning). Required in every summary; commands add their own extra fields
+# (bench run: robot, poses, seed, unsettled_scenes, timing_means_s; eval-rect: split, agreement).
+SUMMARY_SCHEMA: dict[str, tuple[type | tuple[type, ...], str]] = {
+    "metric_name": (str, "what a success is: 'Simulated grasp trials' or 'Rectangle metric'"),
+    "policy": (str, "registered name or module:Class"),
+    "policy_options": (dict, "--policy-opt KEY=VALUE as given"),
+    "objects": (str, "object set (or data set) name"),
+    "allow_mask": (bool, "whether the policy saw the object mask"),
+    "config": (dict, "the full config (a run is a function of it and its seed)"),
+    "versions": (dict, "package versions (bench.provenance)"),
+    "git_commit": (str, "the code's commit, '-dirty' when it had changes"),
+    "trials": (int, "trials counted (crashed units are not: they are the harness's faults, not the policy's)"),
+    "successes": (int, "successful trials"),
+    "success_rate": (float, "successes / trials (0 when there are none)"),
+    "ci95": (list, "95% Wilson interval of the success rate"),
+    "per_object": (dict, "object -> {successes, trials, failures: reason -> count}"),
+    "failures": (dict, "failure reason -> count"),
+    "crashed": (int, "units the harness failed to run (a worker died or hung, or the harness raised), "
+                     "left out of every count above"),
+    "crashed_units": (list, "each crashed unit's object, pose (or image) and cause, as in the records file"),
+}
+
+CRASHED = "crashed"  # a unit's reason (bench run) or skipped value (bench dataset) when the harness failed it
+
+
+def is_crashed(record: dict) -> bool:
+    """A harness fault, not a result: a rerun of the same command retries it."""
+    return record.get("reason") == CRASHED or record.get("skipped") == CRASHED
+
+
+def check_summary(summary: dict, source: str = "summary") -> None:
+    """ValueError naming the first missing or mistyped field."""
+    for key, (kind, meaning) in SUMMARY_SCHEMA.items():
+        if key not in summary:
+            raise ValueError(f"{source}: missing '{key}' ({meaning})")
+        if not isinstance(summary[key], kind) or (kind is int and isinstance(summary[key], bool)):
+            raise ValueError(f"{source}: '{key}' should be {getattr(kind, '__name__', kind)}, "
+                             f"got {type(summary[key]).__name__}")
+
+def read_json(path: Path) -> dict:
+    """A result file's JSON; BenchError naming the file when it is not JSON."""
+    try:
+        return json.loads(Path(path).read_text())
+    except json.JSONDecodeError:
+        raise BenchError(f"{path}: not valid JSON") from None
+
+
+def read_trials(path: Path) -> list[dict]:
+    if not path.is_file():
+        return []
+    rows = []
+    with path.open() as fh:
+        for line in fh:
+            line = line.strip()
+            if line:
+                try:
+                    rows.append(json.loads(line))
+                except json.JSONDecodeError:
+                    break  # a line cut by an interruption: everything before it is kept
+    return rows
+
+
+def summarize(trials: list[dict], header: dict) -> dict:
+    """Counts over `trials`; crashed units are listed apart and counted in none of them
+    (as unsettled scenes are), so a harness fault never scores a policy. A policy_error
+    (the policy raised or ran past its plan time limit) is the policy's, and counts."""
+    crashed = [t for t in trials if is_crashed(t)]
+    trials = [t for t in trials if not is_crashed(t)]
+    per_object: dict[str, dict] = {}
+    failures: Counter[str] = Counter()
+    for t in trials:
+        po = per_object.setdefault(t["object"], {"successes": 0, "trials": 0, "failures": {}})
+        po["trials"] += 1
+        po["successes"] += int(t["success"])
+        if not t["success"]:
+            failures[t["reason"]] += 1
+            po["failures"][t["reason"]] = po["failures"].get(t["reason"], 0) + 1
+    for po in per_object.values():
+        po["failures"] = dict(sorted(po["failures"].items()))
+    n = len(trials)
+    k = sum(int(t["success"]) for t in trials)
+    lo, hi = wilson_interval(k, n)
+    out = {**header, "trials": n, "successes": k, "success_rate": k / n if n else 0.0,
+           "ci95": [round(lo, 4), round(hi, 4)], "per_object": per_object, "failures": dict(sorted(failures.items())),
+           "crashed": len(crashed),
+           "crashed_units": [{k: t.get(k) for k in ("object", "pose", "image", "detail") if k in t} for t in crashed]}
+    hashes = {t["object"]: t["asset_hash"] for t in trials if t.get("asset_hash")}
+    if hashes:  # bench run: what each object was, as simulated (bench.provenance.object_hash)
+        out["asset_hashes"] = dict(sorted(hashes.items()))
+        out["objects_hash"] = objects_hash(hashes)
+    return out
+
+
+def write_tables(summary: dict, out: Path) -> str:
+    """per_object.csv and per_object.md (the paper's k/3 table), formatted from the summary
+    alone; returns the markdown."""
+    reasons = {oid: po.get("failures", {}) for oid, po in summary["per_object"].items()}
+    with (out / "per_object.csv").open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["object", "successes", "trials", "rate", "failures"])
+        for oid, po in summary["per_object"].items():
+            fails = " ".join(f"{r}:{c}" for r, c in sorted(reasons.get(oid, {}).items()))
+            w.writerow([oid, po["successes"], po["trials"], f"{po['successes'] / po['trials']:.3f}", fails])
+    lines = [f"# {summary['metric_name']}: policy `{summary['policy']}` on `{summary['objects']}`", "",
+             "| object | success | failures |", "|---|---|---|"]
+    for oid, po in summary["per_object"].items():
+        fails = ", ".join(f"{r} {c}" for r, c in sorted(reasons.get(oid, {}).items()))
+        lines.append(f"| {oid} | {po['successes']}/{po['trials']} | {fails} |")
+    lo, hi = summary["ci95"]
+    lines += ["", f"**Overall: {summary['successes']}/{summary['trials']} = {100 * summary['success_rate']:.1f}% "
+              f"(95% Wilson CI {100 * lo:.1f}-{100 * hi:.1f}%)**", ""]
+    if summary.get("failures"):
+        lines.append("Failures: " + ", ".join(f"{r} {c}" for r, c in summary["failures"].items()))
+    if summary.get("crashed"):
+        units = ", ".join(f"{c['object']} {c.get('pose', c.get('image', ''))}".strip()
+                          for c in summary.get("crashed_units", []))
+        lines.append(f"Crashed units, not counted above (harness faults; causes in the records file): "
+                     f"{summary['crashed']} ({units})")
+    if summary.get("rejected"):
+        lines.append("Rejected objects: " + ", ".join(f"{o} ({why})" for o, why in summary["rejected"].items()))
+    md = "\n".join(lines) + "\n"
+    (out / "per_object.md").write_text(md)
+    return md
+
+
+def write_summary(summary: dict, out: Path) -> None:
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    tmp.replace(out / "summary.json")

@@ -1,0 +1,176 @@
+"""The README's comparison table, written from the committed runs (nobody types it):
+`python -m bench.results.tables [--root results/baselines]`.
+
+Reads, per policy P, the run folders `P_ycb_ur5`, `P_ycb_floating`, `P_random-test_ur5`,
+the rectangle-metric folder `rect_P_random-test` and the latency file `plan_P.json`, all
+under ROOT (`make ddnet-results` makes them), and pairs every policy with the centroid
+baseline on the same scenes (`bench compare`'s exact McNemar test). A missing file is a "-".
+`--readme README.md` rewrites the README's tables in place, between its
+`<!-- bench.results.tables:NAME -->` and `<!-- /bench.results.tables -->` markers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import json
+from pathlib import Path
+
+from bench.results.compare import compare_runs, read_trials_lines
+from bench.errors import BenchError
+from bench.stats import wilson_interval
+
+POLICIES = ("ddnet", "ddnet-no-orientation", "ddnet-no-centre", "ddnet-no-matching", "grconvnet", "ggcnn",
+            "dexnet", "dexnet-analytic", "centroid", "random")
+
+
+def _summary(folder: Path) -> dict | None:
+    path = folder / "summary.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _rate(s: dict | None) -> str:
+    if s is None:
+        return "-"
+    lo, hi = wilson_interval(s["successes"], s["trials"])
+    return f"{s['successes']}/{s['trials']} = {100 * s['success_rate']:.1f}% ({100 * lo:.1f}-{100 * hi:.1f})"
+
+
+def _p(root: Path, a: str, b: str, run: str) -> str:
+    try:
+        r = compare_runs(root / f"{a}_{run}", root / f"{b}_{run}", allow_partial=True)
+    except BenchError:
+        return "-"
+    t = r["table"]
+    return f"{r['p_value']:.2g} ({t['a_only']}:{t['b_only']})"
+
+
+def comparison_table(root: Path) -> str:
+    rows = ["| policy | YCB, UR5 | YCB, floating | test-split objects, UR5 | rectangle metric, test split "
+            "| planning ms (median, 2 threads) | p vs centroid, YCB UR5 (A-only:B-only) | p vs ddnet, YCB UR5 |",
+            "|---|---|---|---|---|---|---|---|"]
+    for p in POLICIES:
+        runs = [_summary(root / f"{p}_{r}") for r in ("ycb_ur5", "ycb_floating", "random-test_ur5")]
+        rect = _summary(root / f"rect_{p}_random-test")
+        if all(s is None for s in runs) and rect is None:
+            continue
+        plan_path = root / f"plan_{p}.json"
+        plan = f"{json.loads(plan_path.read_text())['median_ms']:.1f}" if plan_path.is_file() else "-"
+        p_value = "-" if p == "centroid" else _p(root, p, "centroid", "ycb_ur5")
+        p_ddnet = "-" if p == "ddnet" else _p(root, p, "ddnet", "ycb_ur5")
+        rows.append(f"| `{p}` | {' | '.join(_rate(s) for s in runs)} | {_rate(rect)} | {plan} | {p_value} | {p_ddnet} |")
+    return "\n".join(rows) + "\n"
+
+
+# The DD-Net paper's grouping ablation (Table: SGT on Jacquard), for the side-by-side table.
+ABLATION = (("ddnet-no-matching", False, False, 52.5), ("ddnet-no-orientation", False, True, 55.1),
+            ("ddnet-no-centre", True, False, 85.6), ("ddnet", True, True, 89.4))
+
+
+def ablation_table(root: Path) -> str:
+    rows = ["| orientation matching | centre matching | policy | here: YCB, UR5 | paper: SGT on Jacquard | "
+            "p vs `ddnet` (A-only:B-only) |", "|---|---|---|---|---|---|"]
+    for name, orient, centre, paper in ABLATION:
+        s = _summary(root / f"{name}_ycb_ur5")
+        p_value = "-" if name == "ddnet" else _p(root, name, "ddnet", "ycb_ur5")
+        rows.append(f"| {'yes' if orient else 'no'} | {'yes' if centre else 'no'} | `{name}` | {_rate(s)} | "
+                    f"{paper:.1f}% | {p_value} |")
+    return "\n".join(rows) + "\n"
+
+
+# The pairs the rectangle-baseline issue asks for, each on the same YCB UR5 scenes.
+PAIRS = (("ddnet", "grconvnet"), ("grconvnet", "ggcnn"), ("grconvnet", "centroid"), ("ggcnn", "centroid"),
+         ("ddnet", "ggcnn"))
+
+
+def pairs_table(root: Path) -> str:
+    rows = ["| A | B | YCB, UR5: p (A-only:B-only) | YCB, floating | test-split objects, UR5 |", "|---|---|---|---|---|"]
+    for a, b in PAIRS:
+        cells = [_p(root, a, b, run) for run in ("ycb_ur5", "ycb_floating", "random-test_ur5")]
+        rows.append(f"| `{a}` | `{b}` | {' | '.join(cells)} |")
+    return "\n".join(rows) + "\n"
+
+
+def _trials(folder: Path) -> list[dict]:
+    path = folder / "trials.jsonl"
+    return read_trials_lines(path) if path.is_file() else []
+
+
+def _mean_replans(folder: Path) -> str:
+    counts = [t.get("replans", 0) for t in _trials(folder)]
+    return f"{sum(counts) / len(counts):.1f}" if counts else "-"
+
+
+def _lost_opening_ratio(closed: Path, open_: Path) -> str:
+    """On the scenes open loop solves and closed loop fails: the median of the executed
+    opening (metres) closed over open, by failure reason, e.g. "collision 17: 0.75"."""
+    a = {(t["object"], t["pose"]): t for t in _trials(closed)}
+    b = {(t["object"], t["pose"]): t for t in _trials(open_)}
+    ratios: dict[str, list[float]] = {}
+    for key, t in a.items():
+        o = b.get(key)
+        if o and o["success"] and not t["success"] and t.get("world_grasp") and o.get("world_grasp"):
+            ratios.setdefault(t["reason"], []).append(t["world_grasp"]["opening_m"] / o["world_grasp"]["opening_m"])
+    if not ratios:
+        return "-"
+    return ", ".join(f"{r} {len(v)}: {statistics.median(v):.2f}" for r, v in sorted(ratios.items(), key=lambda x: -len(x[1])))
+
+
+def closed_loop_table(root: Path, policy: str = "ggcnn") -> str:
+    """Open vs closed loop, with and without the push, from `{policy}-loop_{nudge}_{hz}hz`."""
+    rows = ["| nudge | open loop (0 Hz) | closed loop (10 Hz) | replans per trial (10 Hz) | p, closed vs open "
+            "(closed-only:open-only) | scenes lost by closing the loop: opening closed/open (median) |",
+            "|---|---|---|---|---|---|"]
+    for nudge in ("none", "push"):
+        open_, closed = (root / f"{policy}-loop_{nudge}_{hz}hz" for hz in (0, 10))
+        try:
+            r = compare_runs(closed, open_, allow_partial=True)
+            p_value = f"{r['p_value']:.2g} ({r['table']['a_only']}:{r['table']['b_only']})"
+        except BenchError:
+            p_value = "-"
+        rows.append(f"| {nudge} | {_rate(_summary(open_))} | {_rate(_summary(closed))} | {_mean_replans(closed)} "
+                    f"| {p_value} | {_lost_opening_ratio(closed, open_)} |")
+    return "\n".join(rows) + "\n"
+
+
+def perf_table(root: Path) -> str:
+    """`make perf`'s table, as bench.measure.perf wrote it (root/perf/perf.md)."""
+    path = root / "perf" / "perf.md"
+    return path.read_text() if path.is_file() else "(no perf/perf.md yet: run `make perf`)\n"
+
+
+TABLES = {"comparison": comparison_table, "ablation": ablation_table, "pairs": pairs_table, "perf": perf_table,
+          "closed-loop": closed_loop_table}
+
+
+def fill_markers(text: str, root: Path) -> str:
+    """Replace each `<!-- bench.results.tables:NAME -->` ... `<!-- /bench.results.tables -->` block's body with
+    the table NAME, written afresh from the runs under root."""
+    out, pos = [], 0
+    while (start := text.find("<!-- bench.results.tables:", pos)) >= 0:
+        head_end = text.index("-->", start) + 3
+        name = text[start + len("<!-- bench.results.tables:"): head_end - 3].strip()
+        if name not in TABLES:
+            raise BenchError(f"unknown table '{name}' in a bench.results.tables marker (known: {', '.join(TABLES)})")
+        end = text.index("<!-- /bench.results.tables -->", head_end)
+        out += [text[pos:head_end], "\n", TABLES[name](root)]
+        pos = end
+    return "".join(out) + text[pos:]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--root", default="results/baselines")
+    parser.add_argument("--readme", default="", help="rewrite the marked tables of this Markdown file in place")
+    args = parser.parse_args()
+    root = Path(args.root)
+    if args.readme:
+        path = Path(args.readme)
+        path.write_text(fill_markers(path.read_text(), root))
+        print(f"rewrote the marked tables of {path}")
+        return
+    print("\n".join(fn(root) for fn in TABLES.values()), end="")
+
+
+if __name__ == "__main__":
+    main()

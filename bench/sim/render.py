@@ -1,0 +1,128 @@
+"""Headless rendering of RGB, metric z-depth and per-pixel geom ids.
+
+One GL context per process (creating one costs 100-250 ms here) and one MjrContext per
+model. Shadows and multisampling are off: with MuJoCo's defaults an RGB frame costs ~10x
+more on llvmpipe, and with MSAA the depth of object edges blends with the table.
+Depth and ids are read in the same flat-shaded segmentation pass, so they agree exactly.
+"""
+
+from __future__ import annotations
+
+import os
+
+import mujoco
+import numpy as np
+
+from bench.errors import BenchError
+from bench.sim.gl_backend import choose_gl_backend
+
+VISUAL_GROUPS = (0, 1, 2)  # group 3 holds collision hulls, never rendered
+
+
+def _gl_context_class():
+    """The headless context class for MUJOCO_GL, even if mujoco was imported before bench
+    (mujoco.GLContext is fixed at mujoco's import time)."""
+    backend = choose_gl_backend()
+    os.environ.setdefault("PYOPENGL_PLATFORM", backend)
+    if backend == "egl":
+        from mujoco.egl import GLContext
+    elif backend == "osmesa":
+        from mujoco.osmesa import GLContext
+    else:
+        GLContext = mujoco.GLContext
+    return GLContext
+
+
+class Renderer:
+    def __init__(self, width: int, height: int) -> None:
+        self.width, self.height = width, height
+        try:
+            self._gl = _gl_context_class()(width, height)
+            self._gl.make_current()
+        except Exception as exc:
+            raise BenchError(
+                f"cannot create a headless OpenGL context with MUJOCO_GL={os.environ.get('MUJOCO_GL')} ({exc}). "
+                "Install EGL (libegl1, libegl-mesa0) or OSMesa (libosmesa6) and set MUJOCO_GL=egl or osmesa."
+            ) from None
+        self._model: mujoco.MjModel | None = None
+        self._ctx = None
+        self._scene = None
+        self._opt = mujoco.MjvOption()
+        for g in range(len(self._opt.geomgroup)):
+            self._opt.geomgroup[g] = 1 if g in VISUAL_GROUPS else 0
+        self._cam = mujoco.MjvCamera()
+        self._rect = mujoco.MjrRect(0, 0, width, height)
+        self._rgb = np.empty((height, width, 3), np.uint8)
+        self._depth = np.empty((height, width), np.float32)
+
+    def _bind(self, model: mujoco.MjModel) -> None:
+        if model is self._model:
+            return
+        self._gl.make_current()
+        if self._ctx is not None:
+            self._ctx.free()
+        if model.vis.global_.offwidth < self.width or model.vis.global_.offheight < self.height:
+            raise BenchError("model offscreen buffer is smaller than the requested image")
+        self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
+        self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+        self._scene = mujoco.MjvScene(model, maxgeom=4000)
+        self._model = model
+
+    def render(self, model: mujoco.MjModel, data: mujoco.MjData, camera: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Returns rgb (H, W, 3) uint8, depth (H, W) float32 metres, geom id (H, W) int32 (-1: none)."""
+        self._bind(model)
+        self._gl.make_current()
+        self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._cam.fixedcamid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+        scn = self._scene
+        mujoco.mjv_updateScene(model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, scn)
+
+        mujoco.mjr_render(self._rect, scn, self._ctx)
+        mujoco.mjr_readPixels(self._rgb, None, self._rect, self._ctx)
+        rgb = np.flipud(self._rgb).copy()
+
+        scn.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
+        scn.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+        try:
+            mujoco.mjr_render(self._rect, scn, self._ctx)
+            mujoco.mjr_readPixels(self._rgb, self._depth, self._rect, self._ctx)
+        finally:
+            scn.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
+            scn.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
+        depth = np.flipud(self._linear_depth(model)).astype(np.float32)
+        segid = np.flipud(self._rgb).astype(np.int64)
+        segid = segid[..., 0] + (segid[..., 1] << 8) + (segid[..., 2] << 16)
+        lookup = np.full(scn.ngeom + 1, -1, np.int32)
+        for i in range(scn.ngeom):
+            g = scn.geoms[i]
+            if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                lookup[g.segid + 1] = g.objid
+        geom_ids = lookup[np.clip(segid, 0, scn.ngeom)]
+        return rgb, depth, geom_ids
+
+    def _linear_depth(self, model: mujoco.MjModel) -> np.ndarray:
+        # Reverse-Z depth buffer with ZEROFAR mapping: 1 at the near plane, 0 at the far plane,
+        # so z = near * far / (near + d * (far - near)).
+        near = float(model.vis.map.znear * model.stat.extent)
+        far = float(model.vis.map.zfar * model.stat.extent)
+        d = self._depth.astype(np.float64)
+        return near * far / (near + d * (far - near))
+
+    def close(self) -> None:
+        if self._ctx is not None:
+            self._gl.make_current()
+            self._ctx.free()
+            self._ctx = None
+        self._gl.free()
+
+
+_SHARED: dict[tuple[int, int], Renderer] = {}
+
+
+def shared_renderer(width: int, height: int) -> Renderer:
+    """The process-wide renderer for this image size (GL contexts are expensive)."""
+    key = (width, height)
+    if key not in _SHARED:
+        _SHARED[key] = Renderer(width, height)
+    return _SHARED[key]

@@ -1,0 +1,321 @@
+"""Scenes: a table, one object dropped at a random pose and settled, and the top-down camera.
+
+A scene is a pure function of (object, seed, SceneConfig). The MJCF is built with MjSpec.
+Contact settings follow the usual fix for objects slipping out of MuJoCo grippers (MuJoCo
+docs, "Contact" and "Solver" sections; recurring advice on its issue tracker): elliptic
+friction cones, impratio 10 (stiffer tangential constraints) and a few noslip iterations
+(a post-solve that removes the residual tangential creep pyramidal cones leave).
+
+Friction (PhysicsConfig.friction, `--friction` on every command that simulates): one sliding
+coefficient for every contact pair, 0.25 by default. That is what Jacquard's simulator gives
+a pair of bodies nobody set a friction for: Bullet's URDF loader defaults a link's lateral
+friction to 0.5 (URDFLinkContactInfo), and Bullet combines a pair by multiplying the two
+(btManifoldResult::calculateCombinedFriction). MuJoCo takes the larger of the two geoms'
+values, so every geom gets the same value. No torsional or rolling friction (condim 3),
+as in pybullet's defaults: MuJoCo 4 makes several contact points for a face-on-face contact
+(multi-CCD), so a finger pad resists turning through the spread of its contact points.
+
+Contacts are stiff (solref timeconst 2 ms = 2 steps of 1 ms, the stiffest MuJoCo recommends, and a
+solimp near 1) so that a rigid table and rigid fingers are not penetrated by more than about
+a millimetre under the forces of a trial; `bench.sim.trial` flags deeper penetration.
+
+At rest: an object counts as settled when no hull point moved more than `settle_tolerance`
+over `settle_hold` seconds (a displacement test: velocities jitter at the 1e-3 level on a
+resting contact). One that is still moving at `settle_time_cap` is dropped again from
+another orientation drawn from the same seed; after `max_drop_attempts` the scene is
+`UnsettledScene` and is never observed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import mujoco
+import numpy as np
+
+from bench.camera import CameraConfig
+from bench.errors import BenchError
+from bench.sim.model_cache import compile_cached
+from bench.provenance import object_hash
+
+
+class UnsettledScene(BenchError):
+    """The object never came to rest: the scene is reported and skipped, never observed."""
+from bench.objects.asset import SimObject
+
+OBJECT_BODY = "object"
+CAMERA = "top"
+SIDE_CAMERA = "side"  # for people: `bench trial --frames DIR`
+HULL_GROUP = 3
+VISUAL_GROUP = 2
+# Collision bits: the world (table, object) collides with everything; the robot collides
+# with the world but not with itself (contype 2 & conaffinity 0 never match).
+WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
+ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 0
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    timestep: float = 0.001  # 1 ms: at 2 ms the 125 N squeeze sank fingers several mm into curved hulls
+    cone: str = "elliptic"
+    impratio: float = 10.0
+    noslip_iterations: int = 5
+    integrator: str = "implicitfast"
+    friction: float = 0.25  # sliding, every pair: pybullet's default 0.5 x 0.5 (module docstring)
+    solref: tuple[float, float] = (0.002, 1.0)  # timeconst (s), dampratio: stiff, 2 timesteps
+    solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
+
+
+# `--physics`: the anti-slip settings above, or MuJoCo's own solver defaults (pyramidal
+# cones, impratio 1, no noslip, default contact softness) for the sensitivity table.
+PHYSICS_PROFILES: dict[str, PhysicsConfig] = {
+    "anti-slip": PhysicsConfig(),
+    "mujoco-defaults": PhysicsConfig(cone="pyramidal", impratio=1.0, noslip_iterations=0, solref=(0.02, 1.0),
+                                     solimp=(0.9, 0.95, 0.001, 0.5, 2.0)),
+}
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    table_half_size: tuple[float, float] = (0.6, 0.5)  # the drop point (0.3, 0) stays 30 cm from the edge
+    table_thickness: float = 0.05
+    drop_xy_range: float = 0.03  # object centre dropped uniformly within +-3 cm of the table centre
+    drop_clearance: float = 0.01  # lowest point starts this far above the table
+    settle_time_cap: float = 4.0  # seconds per drop
+    settle_tolerance: float = 0.0005  # m: no hull point moved more than this ...
+    settle_hold: float = 0.25  # ... over this many seconds: at rest
+    max_drop_attempts: int = 5  # drops (new orientations) before the scene is given up
+
+
+def physics_from_record(record: dict) -> PhysicsConfig:
+    """The PhysicsConfig that a recorded config (dataclasses.asdict, as JSON) was made with."""
+    return PhysicsConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in record.items()})
+
+
+@dataclass
+class Scene:
+    obj: SimObject
+    seed: int
+    object_pos: np.ndarray
+    object_quat: np.ndarray  # wxyz
+    settled: bool  # at rest (always True for a scene make_scene returns)
+    settle_time: float
+    attempts: int
+    config: SceneConfig
+
+    def pose_dict(self) -> dict:
+        return {"pos": [float(x) for x in self.object_pos], "quat_wxyz": [float(x) for x in self.object_quat]}
+
+
+def physics_options(spec: mujoco.MjSpec, cfg: PhysicsConfig) -> None:
+    spec.option.timestep = cfg.timestep
+    spec.option.cone = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}[cfg.cone]
+    spec.option.impratio = cfg.impratio
+    spec.option.noslip_iterations = cfg.noslip_iterations
+    spec.option.integrator = {
+        "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST, "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    }[cfg.integrator]
+
+
+def apply_contact_settings(spec: mujoco.MjSpec, cfg: PhysicsConfig) -> None:
+    """One friction and one contact stiffness for every colliding geom (table, object hulls,
+    robot): the only place contact parameters are set."""
+    for g in spec.geoms:
+        if g.contype == 0 and g.conaffinity == 0:
+            continue
+        g.friction = [cfg.friction, 0.0, 0.0]
+        g.condim = 3
+        g.solref = list(cfg.solref)
+        g.solimp = list(cfg.solimp)
+
+
+def base_spec(cfg: SceneConfig) -> mujoco.MjSpec:
+    """Table, light and camera; the object and robot are added to it."""
+    spec = mujoco.MjSpec()
+    spec.modelname = "graspbench"
+    spec.compiler.degree = False  # joint ranges in radians
+    physics_options(spec, cfg.physics)
+    cam = cfg.camera
+    spec.visual.quality.shadowsize = 0
+    spec.visual.quality.offsamples = 0
+    spec.visual.global_.offwidth = max(cam.width, 640)
+    spec.visual.global_.offheight = max(cam.image_height, 480)
+    spec.visual.map.znear = 0.01
+    spec.visual.map.zfar = 50.0
+    spec.stat.extent = 1.0  # fixed, so depth near/far planes do not depend on what is in the scene
+    spec.stat.center = [0.0, 0.0, 0.0]
+    spec.visual.headlight.ambient = [0.45, 0.45, 0.45]
+    spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+
+    wb = spec.worldbody
+    hx, hy = cfg.table_half_size
+    table = wb.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, cfg.table_thickness / 2],
+                        pos=[0, 0, -cfg.table_thickness / 2], rgba=[0.55, 0.5, 0.45, 1],
+                        contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY)
+    wb.add_light(name="sun", pos=[0.3, -0.3, 1.5], dir=[-0.2, 0.2, -1], diffuse=[0.5, 0.5, 0.5], castshadow=False)
+    # Camera frame: MuJoCo cameras look along their -z with +y up; identity orientation looks straight down.
+    fovy = cam.fovy_deg
+    wb.add_camera(name=CAMERA, pos=[0, 0, cam.height], quat=[1, 0, 0, 0], fovy=fovy)
+    wb.add_camera(name=SIDE_CAMERA, pos=[1.1, 0.55, 0.75], quat=look_at([1.1, 0.55, 0.75], [0.0, -0.2, 0.1]), fovy=45)
+    return spec
+
+
+def look_at(eye: list[float], target: list[float]) -> list[float]:
+    """Quaternion of a MuJoCo camera (looking along its -z, +y up) at `eye` facing `target`."""
+    back = np.asarray(eye, float) - np.asarray(target, float)
+    z = back / np.linalg.norm(back)
+    x = np.cross([0.0, 0.0, 1.0], z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.column_stack([x, y, z]).flatten())
+    return quat.tolist()
+
+
+def add_object(spec: mujoco.MjSpec, obj: SimObject, physics: PhysicsConfig) -> mujoco.MjsBody:
+    body = spec.worldbody.add_body(name=OBJECT_BODY, pos=[0, 0, 0.5])
+    body.add_freejoint(name="object_free")
+    body.explicitinertial = True
+    body.mass = obj.mass.mass
+    body.ipos = list(obj.mass.com)
+    body.iquat = list(obj.mass.iquat)
+    body.inertia = list(obj.mass.inertia)
+    vis_name = "object_visual"
+    vmesh = spec.add_mesh(name=vis_name)
+    vmesh.uservert = np.asarray(obj.mesh.vertices, dtype=np.float32).flatten().tolist()
+    vmesh.userface = np.asarray(obj.mesh.faces, dtype=np.int32).flatten().tolist()
+    vmesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+    body.add_geom(name="object_visual", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=vis_name, contype=0,
+                  conaffinity=0, group=VISUAL_GROUP, rgba=list(obj.rgba), mass=0)
+    for i, hull in enumerate(obj.hulls):
+        m = spec.add_mesh(name=f"object_hull{i}")
+        m.uservert = np.asarray(hull, dtype=np.float32).flatten().tolist()
+        m.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX
+        body.add_geom(name=f"object_hull{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=m.name,
+                      group=HULL_GROUP, rgba=[0.2, 0.8, 0.2, 0.5], mass=0,
+                      contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY)
+    apply_contact_settings(spec, physics)
+    return body
+
+
+def object_geom_ids(model: mujoco.MjModel) -> np.ndarray:
+    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, OBJECT_BODY)
+    return np.flatnonzero(model.geom_bodyid == bid)
+
+
+def warnings_raised(data: mujoco.MjData) -> list[str]:
+    found = []
+    for name in dir(mujoco.mjtWarning):
+        if name.startswith("mjWARN_") and data.warning[int(getattr(mujoco.mjtWarning, name))].number > 0:
+            found.append(name)
+    return found
+
+
+def random_quaternion(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+def object_qpos_adr(model: mujoco.MjModel) -> int:
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object_free")
+    return int(model.jnt_qposadr[jid])
+
+
+def object_dof_adr(model: mujoco.MjModel) -> int:
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "object_free")
+    return int(model.jnt_dofadr[jid])
+
+
+def _drop_height(obj: SimObject, quat: np.ndarray, clearance: float) -> float:
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, quat)
+    z = np.asarray(obj.mesh.vertices) @ R.reshape(3, 3).T
+    return float(-z[:, 2].min() + clearance)
+
+
+def settle(model: mujoco.MjModel, data: mujoco.MjData, cfg: SceneConfig, hull_points: np.ndarray) -> tuple[bool, float]:
+    """Step until no hull point moved more than `settle_tolerance` over `settle_hold` seconds
+    (or the time cap); the object's velocity is then zeroed."""
+    dof = object_dof_adr(model)
+    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, OBJECT_BODY)
+    dt = model.opt.timestep
+    chunk = max(1, int(round(cfg.settle_hold / dt / 5)))  # five looks per hold window
+    window = 5
+    history: list[np.ndarray] = []
+    t, settled = 0.0, False
+    while t < cfg.settle_time_cap:
+        mujoco.mj_step(model, data, nstep=chunk)
+        t += chunk * dt
+        if not np.isfinite(data.qpos).all():
+            break
+        R = data.xmat[body].reshape(3, 3)
+        history.append(hull_points @ R.T + data.xpos[body])
+        if len(history) > window:
+            history.pop(0)
+            moved = max(float(np.abs(h - history[-1]).max()) for h in history[:-1])
+            if moved < cfg.settle_tolerance:
+                settled = True
+                break
+    data.qvel[dof:dof + 6] = 0.0
+    mujoco.mj_forward(model, data)
+    return settled, t
+
+
+def scene_model_inputs(obj: SimObject, cfg: SceneConfig) -> list:
+    """What the scene model (table, camera, object) is built from: its model-cache key."""
+    return ["scene", object_hash(obj), obj.spec.id, asdict(cfg)]
+
+
+def build_scene_model(obj: SimObject, cfg: SceneConfig) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
+    spec = base_spec(cfg)
+    add_object(spec, obj, cfg.physics)
+    try:
+        model = compile_cached(spec, scene_model_inputs(obj, cfg))
+    except Exception as exc:
+        raise BenchError(f"{obj.spec.source}: MuJoCo cannot compile this object ({exc})".splitlines()[0]) from None
+    return spec, model
+
+
+def in_view(pos: np.ndarray, cfg: SceneConfig, margin: float = 0.05) -> bool:
+    cam = cfg.camera
+    half_view = cam.height * np.tan(np.radians(cam.fovy_deg) / 2)
+    return bool(abs(pos[0]) < half_view - margin and abs(pos[1]) < half_view - margin and pos[2] > -0.01)
+
+
+def make_scene(obj: SimObject, seed: int, cfg: SceneConfig | None = None,
+               model: mujoco.MjModel | None = None) -> Scene:
+    """Drop `obj` at a random pose drawn from `seed` and let it come to rest; a drop that
+    does not come to rest in view is redone from the next orientation the seed gives.
+    Raises UnsettledScene when no drop does."""
+    cfg = cfg or SceneConfig()
+    if model is None:
+        _, model = build_scene_model(obj, cfg)
+    data = mujoco.MjData(model)
+    adr = object_qpos_adr(model)
+    rng = np.random.default_rng(seed)
+    hull_points = np.concatenate(obj.hulls)
+    total_t = 0.0
+    why = ""
+    for attempt in range(1, cfg.max_drop_attempts + 1):
+        mujoco.mj_resetData(model, data)
+        quat = random_quaternion(rng)
+        xy = rng.uniform(-cfg.drop_xy_range, cfg.drop_xy_range, size=2)
+        data.qpos[adr:adr + 3] = [xy[0], xy[1], _drop_height(obj, quat, cfg.drop_clearance)]
+        data.qpos[adr + 3:adr + 7] = quat
+        mujoco.mj_forward(model, data)
+        settled, t = settle(model, data, cfg, hull_points)
+        total_t += t
+        warns = warnings_raised(data)
+        if warns or not np.isfinite(data.qpos).all():
+            raise BenchError(f"{obj.spec.source}: unstable simulation while settling ({', '.join(warns) or 'NaN'})")
+        pos = data.qpos[adr:adr + 3].copy()
+        if settled and in_view(pos, cfg):
+            quat = data.qpos[adr + 3:adr + 7].copy()
+            return Scene(obj=obj, seed=seed, object_pos=pos, object_quat=quat / np.linalg.norm(quat), settled=True,
+                         settle_time=total_t, attempts=attempt, config=cfg)
+        why = "still moving" if not settled else "came to rest out of the camera's view"
+    raise UnsettledScene(f"{obj.spec.id} (scene seed {seed}): no rest in {cfg.max_drop_attempts} drops "
+                         f"of {cfg.settle_time_cap:g} s (last: {why})")

@@ -1,0 +1,62 @@
+"""Settled scenes cached on disk, so that every policy run on a set settles its scenes once.
+
+A settled scene is a pure function of the scene model, the seed, the SceneConfig and the
+settling code. The key is the scene model's own cache key (bench.sim.model_cache: the object's
+asset hash and id, the SceneConfig, the source of every bench/ module, MuJoCo's version)
+and the seed: a change to any of them is a new entry, never a stale one. Only the outcome is stored (the object's pose, or why it never came to
+rest), as JSON with exact float round trips, so a cached scene gives bit-identical trials.
+GRASPBENCH_SCENE_CACHE=off turns it off.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import mujoco
+import numpy as np
+
+from bench.cache import cache_enabled, cache_root, discard_entry, read_entry, write_entry
+from bench.sim.model_cache import model_key
+from bench.objects.asset import SimObject
+from bench.sim.scene import Scene, SceneConfig, UnsettledScene, make_scene, scene_model_inputs
+
+def scene_key(obj: SimObject, cfg: SceneConfig) -> str:
+    """The part of the key shared by an object's scenes (computed once per object)."""
+    return model_key(scene_model_inputs(obj, cfg))
+
+
+def settled_scene(obj: SimObject, seed: int, cfg: SceneConfig, model: mujoco.MjModel, object_key: str) -> Scene:
+    """make_scene(obj, seed, cfg, model), from the cache when this exact scene was settled
+    before; `object_key` is scene_key(obj, cfg)."""
+    if not cache_enabled("scene"):
+        return make_scene(obj, seed, cfg, model)
+    key = hashlib.sha256(f"{object_key}|{int(seed)}".encode()).hexdigest()[:32]
+    path = cache_root() / "scenes" / key[:2] / f"{key}.json"
+    data = read_entry(path, key)
+    if data is not None:
+        try:
+            return _scene_from(json.loads(data), obj, seed, cfg)
+        except (ValueError, KeyError, TypeError) as exc:
+            discard_entry(path, f"not a settled scene ({type(exc).__name__})")
+    try:
+        scene = make_scene(obj, seed, cfg, model)
+        doc = {"pos": scene.object_pos.tolist(), "quat": scene.object_quat.tolist(), "settled": scene.settled,
+               "settle_time": scene.settle_time, "attempts": scene.attempts}
+    except UnsettledScene as exc:
+        doc, scene = {"unsettled": str(exc)}, exc
+    write_entry(path, key, json.dumps(doc).encode())
+    if isinstance(scene, UnsettledScene):
+        raise scene
+    return scene
+
+
+def _scene_from(doc: dict, obj: SimObject, seed: int, cfg: SceneConfig) -> Scene:
+    """The stored outcome (JSON floats round-trip exactly); UnsettledScene if it never came to rest."""
+    if "unsettled" in doc:
+        raise UnsettledScene(str(doc["unsettled"]))
+    pos, quat = np.array(doc["pos"], dtype=float), np.array(doc["quat"], dtype=float)
+    if pos.shape != (3,) or quat.shape != (4,):
+        raise ValueError("pose of the wrong shape")
+    return Scene(obj=obj, seed=seed, object_pos=pos, object_quat=quat, settled=doc["settled"],
+                 settle_time=doc["settle_time"], attempts=doc["attempts"], config=cfg)
