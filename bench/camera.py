@@ -1,9 +1,21 @@
-"""The fixed top-down camera: intrinsics and pose, in OpenCV conventions.
+"""The fixed top-down camera: intrinsics and pose, in OpenCV conventions; and the one place
+where metres become pixels.
 
 Pixel (u, v): u to the right, v down, integer u at the centre of column u. Camera frame:
 x right, y down, z forward (into the scene). `pose` is world-from-camera (4x4).
 The camera sits at (0, 0, height) above the table centre and looks straight down; image
 right is world +x and image down is world -y.
+
+Metres and pixels: a length L at z-depth d spans L * f / d pixels (f = K[0, 0]). Which depth
+is used, by use:
+- `table_depth(depth)`, the image's median depth: the table for a top-down scene. The
+  gripper's own sizes as seen in the image (the jaw of a DoubleDot's rectangle in a trial and
+  in the rectangle metric; the jaw and stroke the shipped policies draw), so that a size on
+  the table maps exactly.
+- `object_depth(depth, mask)`, the object's median depth: a label's jaw (grasps.txt) and the
+  candidate samplers' stroke and jaw, measured where the fingers will be.
+- the fingertip depth of a grasp (bench.grasp.grasp_depths): turning an image grasp into a
+  gripper pose (bench.grasp.to_world).
 """
 
 from __future__ import annotations
@@ -12,6 +24,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+JAW_M = 0.02  # the default finger width, metres: Jacquard's 2 cm jaw
+MAX_OPENING_M = 0.10  # the gripper's stroke (its widest opening), metres
 
 
 @dataclass(frozen=True)
@@ -47,3 +62,28 @@ def world_to_pixel(p_world: np.ndarray, K: np.ndarray, cam_pose: np.ndarray) -> 
     R, t = cam_pose[:3, :3], cam_pose[:3, 3]
     p = R.T @ (np.asarray(p_world, dtype=float) - t)
     return float(K[0, 0] * p[0] / p[2] + K[0, 2]), float(K[1, 1] * p[1] / p[2] + K[1, 2]), float(p[2])
+
+
+def metres_to_px(metres: float, K: np.ndarray, depth: float) -> float:
+    """A length in metres at z-depth `depth`, in pixels."""
+    return metres * K[0, 0] / depth
+
+
+def px_to_metres(px: float, K: np.ndarray, depth: float) -> float:
+    """A length in pixels at z-depth `depth`, in metres."""
+    return px * depth / K[0, 0]
+
+
+def metres_per_px(K: np.ndarray, depth: float) -> float:
+    """The size of one pixel at z-depth `depth`, in metres."""
+    return depth / K[0, 0]
+
+
+def table_depth(depth: np.ndarray) -> float:
+    """The image's median depth: the table, for the sizes of the gripper in the image."""
+    return max(float(np.median(depth)), 1e-3)
+
+
+def object_depth(depth: np.ndarray, mask: np.ndarray | None) -> float:
+    """The object's median depth (the image's, without a mask or with an empty one)."""
+    return float(np.median(depth[mask])) if mask is not None and mask.any() else float(np.median(depth))

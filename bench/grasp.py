@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.camera import pixel_to_world
+from bench.camera import metres_per_px, pixel_to_world
 
 
 @dataclass(frozen=True)
@@ -174,6 +174,6 @@ def to_world(grasp: Grasp, depth: np.ndarray, K: np.ndarray, cam_pose: np.ndarra
     R = cam_pose[:3, :3]
     axis = R @ np.array([rect.axis[0], rect.axis[1], 0.0])
     approach = R @ np.array([0.0, 0.0, 1.0])
-    scale = tip_depth / K[0, 0]  # metres per pixel at the fingertips
+    scale = metres_per_px(K, tip_depth)  # at the fingertips
     return WorldGrasp(position=position, approach=approach, axis=axis / np.linalg.norm(axis),
                       opening=rect.opening * scale, jaw=rect.jaw * scale)

@@ -6,10 +6,10 @@ import numpy as np
 
 from bench.grasp import Rectangle
 from bench.policy import PolicyInput
+from bench.camera import JAW_M
 from policies.common import GRIPPER_MAX_OPENING_M, extent_along, metres_to_px, object_mask
 
 
-JAW_M = 0.02
 
 
 class RandomAntipodal:

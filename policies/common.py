@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from bench import camera
+from bench.camera import JAW_M, MAX_OPENING_M  # noqa: F401  (the policies' jaw and stroke)
 from bench.policy import PolicyInput
 
-# The gripper's stroke (bench.sim.robot.gripper.GripperConfig.max_opening): the learned policies
-# drop grasps wider than this, since no finger setting can straddle them.
-GRIPPER_MAX_OPENING_M = 0.10
+# The gripper's stroke: the learned policies drop grasps wider than this, since no finger
+# setting can straddle them.
+GRIPPER_MAX_OPENING_M = MAX_OPENING_M
 
 
 def object_mask(obs: PolicyInput, min_height: float = 0.003) -> np.ndarray:
@@ -36,7 +38,6 @@ def extent_along(mask: np.ndarray, centre: np.ndarray, direction: np.ndarray, ma
 
 
 def metres_to_px(metres: float, obs: PolicyInput) -> float:
-    """A length in metres as pixels at the reference depth: the image's median depth (the
-    table, for the objects of a top-down scene), so a size on the table maps exactly."""
-    depth = float(np.median(obs.depth))
-    return metres * obs.K[0, 0] / depth
+    """A length in metres as pixels at the table (bench.camera.table_depth), so a size on
+    the table maps exactly."""
+    return camera.metres_to_px(metres, obs.K, camera.table_depth(obs.depth))

@@ -24,6 +24,7 @@ from tqdm import tqdm
 from bench.labelling.generate import image_records
 from bench.data.jacquard import iter_jacquard, read_depth, read_grasps_txt, read_mask, read_rgb
 from bench.errors import BenchError
+from bench.camera import JAW_M, metres_to_px, table_depth
 from bench.grasp import as_rectangle
 from bench.metrics.rect import rect_correct, rect_iou
 from bench.objects.asset import build_object
@@ -145,7 +146,7 @@ def eval_rect(cfg: RectEvalConfig, data: Path, out: Path, show_progress: bool = 
             err = ""
         row = {"object": rec["object"], "image": key, "success": False, "reason": "no_grasp", "detail": err}
         if grasps:
-            jaw_px = 0.02 * obs.K[0, 0] / float(np.median(obs.depth))
+            jaw_px = metres_to_px(JAW_M, obs.K, table_depth(obs.depth))
             rect = as_rectangle(grasps[0], jaw_px)
             ok = rect_correct(rect, truths, cfg.iou_threshold, cfg.angle_threshold_deg)
             row.update(success=ok, reason=None if ok else "no_match", grasp=rect.line(),

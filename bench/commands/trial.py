@@ -9,6 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from bench.camera import px_to_metres
 from bench.errors import BenchError
 from bench.grasp import Rectangle
 from bench.objects.asset import build_object
@@ -20,7 +21,7 @@ from bench.sim.trial import TrialConfig, TrialEnv
 
 
 def nearest_jaw_size(jaw_px: float, K: np.ndarray, depth: float) -> float:
-    metres = jaw_px * depth / K[0, 0]
+    metres = px_to_metres(jaw_px, K, depth)
     return min(JAW_SIZES, key=lambda j: abs(j - metres))
 
 

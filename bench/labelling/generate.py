@@ -28,6 +28,7 @@ from bench.data.splits import make_splits
 from bench.cache import write_atomic as _write_atomic
 from bench.errors import BenchError
 from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
+from bench.camera import metres_to_px, object_depth
 from bench.grasp import Rectangle
 from bench.objects.asset import build_object
 from bench.objects.sets import ObjectSpec, resolve_set
@@ -64,10 +65,6 @@ class DatasetConfig:
 def _rounded(r: Rectangle) -> Rectangle:
     """Exactly what grasps.txt will hold, so that a label replays the simulated grasp."""
     return Rectangle.parse(r.line(), r.score)
-
-
-def jaw_px(jaw_m: float, K: np.ndarray, depth: float) -> float:
-    return round(jaw_m * K[0, 0] / depth, 2)
 
 
 @dataclass
@@ -111,7 +108,7 @@ def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path, models:
     obs = env.observe()
     rng = np.random.default_rng(seed + 7919 * (k + 1))
     candidates = [_rounded(c) for c in sample_candidates(obs.depth, obs.mask, obs.K, rng, cfg.sampler)]
-    obj_depth = float(np.median(obs.depth[obs.mask])) if obs.mask.any() else float(obs.depth.max())
+    obj_depth = object_depth(obs.depth, obs.mask)  # a label's jaw is measured at the object
     lines: list[str] = []
     rows: list[dict] = []
     for i, cand in enumerate(candidates):
@@ -125,7 +122,7 @@ def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path, models:
                 ok = True if jenv is env else _retry(jenv, scene, obs, cand)
                 if ok:
                     row["working_jaws_m"].append(j)
-                    jp = jaw_px(j, obs.K, obj_depth)
+                    jp = round(metres_to_px(j, obs.K, obj_depth), 2)
                     lines.append(Rectangle(cand.x, cand.y, cand.theta_deg, cand.opening, jp).line())
         rows.append(row)
 

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from bench.camera import JAW_M, MAX_OPENING_M, metres_to_px, object_depth
+from bench.depth_image import height_gradients
 from bench.grasp import Rectangle, normalize_theta
 
 
@@ -31,29 +33,10 @@ class SamplerConfig:
     edge_gradient: float = 0.002  # m of height change per pixel
     friction_coef: float = 0.8  # Dex-Net's cone for pairing normals
     finger_margin_px: float = 3.0
-    max_opening_m: float = 0.10
-    jaw_m: float = 0.02
+    max_opening_m: float = MAX_OPENING_M
+    jaw_m: float = JAW_M
     uniform_fraction: float = 0.2
     max_tries_factor: int = 20
-
-
-def height_gradients(depth: np.ndarray, sigma: float = 1.0, downsample: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """x and y gradients and their magnitude of the height above the table (the image's 95th
-    percentile depth), in metres per pixel of the (down-sampled) image: smoothed (Gaussian,
-    `sigma` px), down-sampled by `downsample`, then Sobel / 8. The gradient points uphill,
-    into an object, so an edge's outward normal is its negative. Shared by this sampler and
-    the Dex-Net policy's (policies/dexnet/sampler.py)."""
-    table = float(np.percentile(depth, 95))
-    height = cv2.GaussianBlur(np.clip(table - depth, 0, None).astype(np.float32), (0, 0), sigma)
-    if downsample > 1:
-        height = np.ascontiguousarray(height[::downsample, ::downsample])
-    gx = cv2.Sobel(height, cv2.CV_32F, 1, 0, ksize=3) / 8.0
-    gy = cv2.Sobel(height, cv2.CV_32F, 0, 1, ksize=3) / 8.0
-    return gx, gy, np.hypot(gx, gy)
-
-
-def _px(metres: float, K: np.ndarray, depth: float) -> float:
-    return metres * K[0, 0] / depth
 
 
 def sample_candidates(depth: np.ndarray, mask: np.ndarray, K: np.ndarray, rng: np.random.Generator,
@@ -66,9 +49,9 @@ def sample_candidates(depth: np.ndarray, mask: np.ndarray, K: np.ndarray, rng: n
     oy, ox = np.nonzero(mask)
     if len(ox) == 0:
         return []
-    obj_depth = float(np.median(depth[mask]))
-    max_px = _px(cfg.max_opening_m, K, obj_depth)
-    jaw_px = _px(cfg.jaw_m, K, obj_depth)
+    obj_depth = object_depth(depth, mask)
+    max_px = metres_to_px(cfg.max_opening_m, K, obj_depth)
+    jaw_px = metres_to_px(cfg.jaw_m, K, obj_depth)
     cone = math.atan(cfg.friction_coef)
     h, w = depth.shape
     kept: list[Rectangle] = []

@@ -37,6 +37,7 @@ from dataclasses import asdict, dataclass, field
 import mujoco
 import numpy as np
 
+from bench.camera import metres_to_px, table_depth
 from bench.grasp import Grasp, Rectangle, WorldGrasp, WorldGraspConfig, as_rectangle, to_world
 from bench.objects.asset import SimObject
 from bench.sim.model_cache import compile_cached
@@ -423,7 +424,7 @@ class TrialEnv:
     def _reachable(self, grasps: list[Grasp], obs: Observation, start: np.ndarray) -> tuple[int, Grasp, _Goal] | None:
         """The first grasp whose pre-grasp and grasp poses have IK solutions."""
         cfg = self.cfg
-        jaw_px = cfg.gripper.jaw * obs.K[0, 0] / max(float(np.median(obs.depth)), 1e-3)
+        jaw_px = metres_to_px(cfg.gripper.jaw, obs.K, table_depth(obs.depth))
         for index, grasp in enumerate(grasps):
             wg = to_world(grasp, obs.depth, obs.K, obs.cam_pose, jaw_px=jaw_px, cfg=cfg.world)
             R = wg.rotation()
@@ -442,7 +443,7 @@ class TrialEnv:
         if not grasps:
             return TrialResult(False, "no_grasp", timings=timings)
         cfg = self.cfg
-        jaw_px = cfg.gripper.jaw * obs.K[0, 0] / max(float(np.median(obs.depth)), 1e-3)
+        jaw_px = metres_to_px(cfg.gripper.jaw, obs.K, table_depth(obs.depth))
         t0 = time.perf_counter()
         chosen = self._reachable(grasps, obs, self.target)
         timings["ik"] = round(time.perf_counter() - t0, 5)
@@ -527,7 +528,7 @@ class TrialEnv:
         except Exception:  # a user's policy may raise anything; the last plan stands
             return
         if tracking:
-            jaw_px = self.cfg.gripper.jaw * wrist.K[0, 0] / max(float(np.median(wrist.depth)), 1e-3)
+            jaw_px = metres_to_px(self.cfg.gripper.jaw, wrist.K, table_depth(wrist.depth))
             grasps = [gr for gr in grasps if np.linalg.norm(
                 to_world(gr, wrist.depth, wrist.K, wrist.cam_pose, jaw_px=jaw_px, cfg=self.cfg.world).position
                 - self._goal.wg.position) <= self.cfg.replan_track]

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from bench.camera import JAW_M
 from bench.errors import BenchError
 from bench.grasp import Rectangle
 from bench.policy import PolicyInput
@@ -19,7 +20,6 @@ from policies.dexnet.sampler import AntipodalConfig, sample_antipodal
 from policies.dexnet.scoring import analytic_scores, learned_scores
 from policies.training.weights import load_state, read_config, weights_folder, weights_info
 
-JAW_M = 0.02
 
 
 def to_rectangles(X: np.ndarray, scores: np.ndarray, margin_px: float, jaw_px: float) -> list[Rectangle]:

@@ -4,7 +4,7 @@ As GQ-CNN's sampler finds grasps (Mahler et al. 2017; the gqcnn replication conf
 1. the depth image is smoothed (Gaussian, sigma 1 px) and down-sampled 2x;
 2. edge pixels are where the depth gradient exceeds 0.0025 m per (down-sampled) pixel, near
    the object; their outward surface normals point downhill. The gradients are the labelling
-   sampler's (bench.labelling.sampler.height_gradients: height above the table, Sobel), one
+   sampler's (bench.depth_image.height_gradients: height above the table, Sobel), one
    code for both;
 3. pairs of edge pixels whose connecting line lies inside the friction cone (mu 0.8) of both
    normals, pointing into the object at both ends, and whose width fits the gripper, are
@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from bench.labelling.sampler import height_gradients
+from bench.camera import MAX_OPENING_M, metres_to_px, object_depth
+from bench.depth_image import height_gradients
 
 
 @dataclass(frozen=True)
@@ -33,7 +34,7 @@ class AntipodalConfig:
     friction_coef: float = 0.8
     max_candidates: int = 4000
     border_px: int = 22
-    max_opening_m: float = 0.10
+    max_opening_m: float = MAX_OPENING_M
     finger_margin_px: float = 3.0  # the fingers go this far outside each contact
     depth_offset_m: tuple[float, float] = (0.005, 0.04)
     max_edge_points: int = 600
@@ -98,8 +99,7 @@ def sample_antipodal(depth: np.ndarray, mask: np.ndarray | None, K: np.ndarray, 
     # The line from contact i to contact j points into the object at i (against i's outward
     # normal) and out of it at j (along j's outward normal), each within the friction cone.
     antipodal = (np.sum(normals[i] * -v, axis=1) >= cos_cone) & (np.sum(normals[j] * v, axis=1) >= cos_cone)
-    obj_depth = float(np.median(depth[mask])) if mask is not None and mask.any() else float(np.median(depth))
-    max_px = cfg.max_opening_m * K[0, 0] / obj_depth
+    max_px = metres_to_px(cfg.max_opening_m, K, object_depth(depth, mask))
     width_full = dist * ds
     fits = (width_full + 2 * cfg.finger_margin_px <= max_px) & (width_full >= 2.0)
     sel = np.flatnonzero(antipodal & fits)

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from bench.grasp import Rectangle
-from bench.labelling.sampler import height_gradients
+from bench.depth_image import height_gradients
 from policies.dexnet.sampler import AntipodalConfig
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import torch
 
+from bench.camera import JAW_M
 from bench.errors import BenchError
 from bench.grasp import Rectangle
 from bench.policy import PolicyInput
@@ -19,7 +20,6 @@ from policies.rectangle.train import transform_rect
 from policies.training.views import invert, network_input, view_matrix
 from policies.training.weights import load_state, read_config, weights_folder, weights_info
 
-JAW_M = 0.02  # the benchmark's default jaw, for the Rectangle's jaw size
 
 
 class RectMapPolicy:

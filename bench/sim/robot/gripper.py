@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from bench.camera import JAW_M, MAX_OPENING_M
 from bench.sim.scene import ROBOT_CONAFFINITY, ROBOT_CONTYPE
 
 JAW_SIZES = (0.01, 0.02, 0.03, 0.04, 0.06)  # Jacquard's jaw sizes, metres
@@ -42,8 +43,8 @@ RATCHET_BACKLASH = 0.001
 
 @dataclass(frozen=True)
 class GripperConfig:
-    max_opening: float = 0.10
-    jaw: float = 0.02
+    max_opening: float = MAX_OPENING_M
+    jaw: float = JAW_M
     finger_thickness: float = 0.012
     finger_length: float = 0.06
     palm_height: float = 0.03
@@ -75,7 +76,7 @@ def add_gripper(parent: mujoco.MjsBody, spec: mujoco.MjSpec, cfg: GripperConfig,
     grip.gravcomp = 1.0
     half_span = cfg.max_opening / 2 + cfg.finger_thickness
     grip.add_geom(name="palm", type=mujoco.mjtGeom.mjGEOM_BOX,
-                  size=[half_span, max(cfg.jaw, 0.02) / 2 + 0.005, cfg.palm_height / 2],
+                  size=[half_span, max(cfg.jaw, JAW_M) / 2 + 0.005, cfg.palm_height / 2],
                   pos=[0, 0, -cfg.finger_length - cfg.palm_height / 2], mass=cfg.mass,
                   rgba=[0.25, 0.25, 0.28, 1], contype=ROBOT_CONTYPE, conaffinity=ROBOT_CONAFFINITY)
     grip.add_site(name="tcp", pos=[0, 0, 0], size=[0.004, 0.004, 0.004], rgba=[1, 0, 0, 1], group=4)
