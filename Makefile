@@ -136,8 +136,8 @@ gate: setup
 	  $(BIN)/bench gate results/ci/$$p --baseline $(B)/ci/$$p.json || status=1; done; exit $$status
 
 perf-dataset: setup
-	$(BIN)/python -m bench.labelling.throughput
-	$(BIN)/python -m bench.labelling.agreement
+	$(BIN)/python -m bench.measure.throughput
+	$(BIN)/python -m bench.measure.agreement
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -271,7 +271,7 @@ def _add_policy_opt(p: argparse.ArgumentParser) -> None:
 
 
 def add_physics_arguments(p: argparse.ArgumentParser) -> None:
-    """--units, --friction and --physics, for scripts (bench.labelling.agreement) that simulate too."""
+    """--units, --friction and --physics, for scripts (bench.measure.agreement) that simulate too."""
     _add_units(p)
     _add_physics(p)
 

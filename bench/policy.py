@@ -2,35 +2,92 @@
 
 A policy is any object with `plan(obs) -> list[Grasp]` (best first) and, optionally,
 `reset(seed)`, called before every trial so that a stochastic policy is a function of the
-trial's seed. `obs` is a PolicyInput; its mask is None unless the run allows masks.
+trial's seed, and `plan_batch(observations, seeds)`. `obs` is an Observation (PolicyInput is
+the same type, under the name policies use); its mask is None unless the run allows masks.
+Every caller asks a policy through call_policy(): one place that resets it, times the plan,
+enforces the time limit and turns whatever the policy raises into a Plan's error.
 """
 
 from __future__ import annotations
 
 import importlib
 import inspect
+import time
 import typing
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
 from bench.errors import BenchError
+from bench.execution.limits import TimeLimitExceeded, time_limit
 from bench.grasp import Grasp
 
 
 @dataclass(frozen=True)
-class PolicyInput:
+class Observation:
+    """One rendered view: what the harness keeps, and (through for_policy) what a policy sees."""
     rgb: np.ndarray  # (H, W, 3) uint8
-    depth: np.ndarray  # (H, W) float32 metres
-    mask: np.ndarray | None  # (H, W) bool, only when the run allows masks
-    K: np.ndarray  # 3x3
+    depth: np.ndarray  # (H, W) float32 metres, z-depth
+    mask: np.ndarray | None  # (H, W) bool, the object; None when a policy may not see it
+    K: np.ndarray  # 3x3 intrinsics
     cam_pose: np.ndarray  # 4x4 world-from-camera, OpenCV axes
+    meta: dict = field(default_factory=dict)  # object id, seed, camera: for files and reports, never for policies
+
+    def for_policy(self, allow_mask: bool) -> Observation:
+        """The same arrays, without `meta`, and without the mask unless the run allows it."""
+        return Observation(self.rgb, self.depth, self.mask if allow_mask else None, self.K, self.cam_pose)
+
+
+PolicyInput = Observation  # the name in policies' signatures: the same type
 
 
 class Policy(Protocol):
     def plan(self, obs: PolicyInput) -> list[Grasp]: ...
+
+
+@dataclass
+class Plan:
+    """What a policy answered: its grasps, best first, the seconds it took, and, when it
+    gave no plan, why (it raised, or ran past the time limit): a policy_error."""
+    grasps: list[Grasp]
+    seconds: float
+    error: str = ""
+
+
+def _failure(exc: BaseException, time_limit_s: float) -> str:
+    if isinstance(exc, TimeLimitExceeded):
+        return f"planning took over the {time_limit_s:g} s limit"
+    return f"{type(exc).__name__}: {exc}"
+
+
+def call_policy(policy: Any, obs: Observation, seed: int | None = None, time_limit_s: float = 0.0) -> Plan:
+    """reset(seed) (when given and the policy has one), then plan(obs) within `time_limit_s`
+    (0: none). Never raises for the policy: a user's policy may raise anything."""
+    t0 = time.perf_counter()
+    try:
+        if seed is not None and hasattr(policy, "reset"):
+            policy.reset(seed)
+        with time_limit(time_limit_s):
+            grasps = list(policy.plan(obs))
+    except Exception as exc:
+        return Plan([], time.perf_counter() - t0, _failure(exc, time_limit_s))
+    return Plan(grasps, time.perf_counter() - t0)
+
+
+def call_policy_batch(policy: Any, observations: Sequence[Observation], seeds: Sequence[int | None]) -> list[Plan]:
+    """Plans for several observations: one plan_batch() call when the policy has one (a
+    failure is every plan's error), else call_policy() on each."""
+    if not callable(getattr(policy, "plan_batch", None)):
+        return [call_policy(policy, o, s) for o, s in zip(observations, seeds)]
+    t0 = time.perf_counter()
+    try:
+        batch = [list(g) for g in policy.plan_batch(list(observations), list(seeds))]
+    except Exception as exc:
+        return [Plan([], time.perf_counter() - t0, _failure(exc, 0.0))] * len(observations)
+    seconds = (time.perf_counter() - t0) / max(1, len(batch))
+    return [Plan(g, seconds) for g in batch]
 
 
 # Built-in policies by import path, so that the framework never imports its plug-ins until

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
 
 import mujoco
 import numpy as np
 
 from bench.camera import world_to_pixel
 from bench.policy import load_policy
-from bench.commands.run import policy_input, run_one
+from bench.commands.run import run_one
 from bench.sim.scene import SceneConfig, make_scene
 from bench.sim.trial import TrialConfig, TrialEnv
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from bench.labelling.generate import DatasetConfig, generate
-from bench.labelling.replay import replay
+from bench.measure.replay import replay
 from bench.data.splits import make_splits
 from bench.data.jacquard import iter_jacquard, read_grasps_txt
 from bench.commands.eval_rect import RectEvalConfig, eval_rect

@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 import trimesh
 
-from bench.commands.run import scene_seed
+from bench.sim.scene import scene_seed
 
 BAD_POLICY = '''
 import os, signal

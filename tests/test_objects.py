@@ -6,7 +6,6 @@ from bench.errors import MeshError
 from bench.objects.asset import build_object
 from bench.objects.decompose import DecompConfig
 from bench.objects.mesh_io import load_mesh
-from bench.objects.normalize import NormalizeConfig
 from bench.objects.sets import ObjectSpec, find_object, resolve_set
 
 

@@ -8,7 +8,6 @@ import pytest
 
 from bench.grasp import DoubleDot, Rectangle
 from bench.policy import POLICIES, load_policy
-from bench.commands.run import policy_input
 from bench.sim.scene import SceneConfig, make_scene
 from bench.sim.trial import TrialConfig, TrialEnv
 
@@ -27,7 +26,7 @@ def test_registered_policy_plans_valid_grasps(name: str, observation) -> None:
     policy = load_policy(name)
     if hasattr(policy, "reset"):
         policy.reset(0)
-    grasps = policy.plan(policy_input(observation, allow_mask=True))
+    grasps = policy.plan(observation.for_policy(allow_mask=True))
     assert isinstance(grasps, list) and grasps, f"{name} planned nothing on a plain box"
     h, w = observation.depth.shape
     for g in grasps:

@@ -2,13 +2,11 @@
 
 from dataclasses import replace
 
-import numpy as np
 import pytest
 
 from bench.sim.robot import ROBOTS
 
 from bench.grasp import Rectangle
-from bench.objects.sets import find_object, resolve_set
 from bench.sim.scene import SceneConfig, make_scene
 from bench.commands.trial import run_given_grasp
 from bench.sim.trial import FAILURE_REASONS, TrialConfig, TrialEnv

@@ -27,14 +27,14 @@ from bench.errors import BenchError
 from bench.camera import JAW_M, metres_to_px, table_depth
 from bench.grasp import as_rectangle
 from bench.metrics.rect import rect_correct, rect_iou
-from bench.objects.asset import build_object
 from bench.objects.sets import find_object, resolve_set
-from bench.policy import PolicyInput, load_policy
+from bench.policy import PolicyInput, call_policy, load_policy
 from bench.provenance import git_commit, package_versions
 from bench.results.summary import summarize, write_summary, write_tables
-from bench.sim.scene import SceneConfig, make_scene
-from bench.commands.trial import nearest_jaw_size
-from bench.sim.trial import TrialConfig, TrialEnv
+from bench.sim.object_sim import ObjectSim
+from bench.sim.robot.gripper import nearest_jaw_size
+from bench.sim.scene import SceneConfig
+from bench.sim.trial import TrialConfig
 
 
 @dataclass(frozen=True)
@@ -101,21 +101,20 @@ class _Simulator:
             "friction", PHYSICS_PROFILES[cfg.physics].friction)
         self.cfg = cfg
         self.scene_cfg = SceneConfig(physics=replace(PHYSICS_PROFILES[cfg.physics], friction=friction))
-        self._envs: dict[tuple[str, float], TrialEnv] = {}
+        self._sims: dict[str, ObjectSim] = {}  # the last few objects' models (images come object by object)
 
     def run(self, rec: dict, rect, obs: PolicyInput) -> tuple[bool, str | None]:
         obj_key = rec["object"]
         scene_depth = float(np.median(obs.depth))
         jaw = nearest_jaw_size(rect.jaw, obs.K, scene_depth)
-        if (obj_key, jaw) not in self._envs:
-            if len(self._envs) > 10:
-                self._envs.clear()
-            obj = build_object(find_object(resolve_set(rec["objects"], self.units), obj_key))
-            tc = TrialConfig(robot=self.cfg.robot)
-            self._envs[(obj_key, jaw)] = TrialEnv(obj, self.scene_cfg, replace(tc, gripper=replace(tc.gripper, jaw=jaw)))
-        env = self._envs[(obj_key, jaw)]
-        scene = make_scene(env.obj, rec["scene_seed"], self.scene_cfg)
-        env.reset(scene)
+        if obj_key not in self._sims:
+            if len(self._sims) >= 4:
+                self._sims.pop(next(iter(self._sims)))
+            spec = find_object(resolve_set(rec["objects"], self.units), obj_key)
+            self._sims[obj_key] = ObjectSim.open(spec, self.scene_cfg, TrialConfig(robot=self.cfg.robot))
+        sim = self._sims[obj_key]
+        env = sim.env(jaw)
+        env.reset(sim.scene(rec["scene_seed"]))
         result = env.execute([rect], env.observe())
         return result.success, result.reason
 
@@ -134,17 +133,10 @@ def eval_rect(cfg: RectEvalConfig, data: Path, out: Path, show_progress: bool = 
         if not truths:
             skipped += 1
             continue
-        if not cfg.allow_mask:
-            obs = replace(obs, mask=None)
-        if hasattr(policy, "reset"):
-            policy.reset(0)
-        try:
-            grasps = list(policy.plan(obs))
-        except Exception as exc:
-            grasps, err = [], f"{type(exc).__name__}: {exc}"
-        else:
-            err = ""
-        row = {"object": rec["object"], "image": key, "success": False, "reason": "no_grasp", "detail": err}
+        obs = obs.for_policy(cfg.allow_mask)
+        plan = call_policy(policy, obs, seed=0)
+        grasps = plan.grasps
+        row = {"object": rec["object"], "image": key, "success": False, "reason": "no_grasp", "detail": plan.error}
         if grasps:
             jaw_px = metres_to_px(JAW_M, obs.K, table_depth(obs.depth))
             rect = as_rectangle(grasps[0], jaw_px)

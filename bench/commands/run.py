@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import sys
@@ -18,17 +17,15 @@ from bench.cache import write_atomic
 from bench.errors import BenchError
 from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
 from bench.execution.backends import ask_parent
-from bench.execution.limits import TimeLimitExceeded, time_limit
 from bench.grasp import Grasp
-from bench.objects.asset import SimObject, build_object
 from bench.objects.sets import ObjectSpec, resolve_set
 from bench.sim.observation import Observation
-from bench.policy import PolicyInput, load_policy
-from bench.provenance import git_commit, object_hash, package_versions
+from bench.policy import PolicyInput, call_policy, call_policy_batch, load_policy
+from bench.provenance import git_commit, package_versions
 from bench.results.summary import (OBSERVATIONS_DIR, VIDEOS_DIR, read_trials, summarize, trial_stem, write_summary,
                            write_tables)
-from bench.sim.scene import SceneConfig, UnsettledScene, build_scene_model
-from bench.sim.scene_cache import scene_key, settled_scene
+from bench.sim.scene import SceneConfig, UnsettledScene, scene_seed
+from bench.sim.object_sim import ObjectSim
 from bench.sim.trial import FAILURE_REASONS, TrialConfig, TrialEnv, TrialResult
 from bench.sim.video import VIDEO_MODES, TrialVideo
 
@@ -52,17 +49,6 @@ class RunConfig:
     trial: TrialConfig = field(default_factory=TrialConfig)
 
 
-def scene_seed(seed: int, object_id: str, pose: int) -> int:
-    """A scene seed per (run seed, object, pose), stable across machines and set orderings."""
-    digest = hashlib.sha256(f"{seed}|{object_id}|{pose}".encode()).digest()
-    return int.from_bytes(digest[:4], "little")
-
-
-def policy_input(obs, allow_mask: bool) -> PolicyInput:
-    return PolicyInput(rgb=obs.rgb, depth=obs.depth, mask=obs.mask if allow_mask else None,
-                       K=obs.K, cam_pose=obs.cam_pose)
-
-
 def run_one(env: TrialEnv, scene, policy, seed: int, allow_mask: bool,
             on_observation: Callable[[Observation], None] | None = None,
             plan_time_limit_s: float = 0.0) -> TrialResult:
@@ -74,22 +60,12 @@ def run_one(env: TrialEnv, scene, policy, seed: int, allow_mask: bool,
     if on_observation is not None:
         on_observation(obs)
     t_render = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    try:
-        if hasattr(policy, "reset"):
-            policy.reset(seed)
-        with time_limit(plan_time_limit_s):
-            grasps: list[Grasp] = list(policy.plan(policy_input(obs, allow_mask)))
-    except TimeLimitExceeded:
-        return TrialResult(False, "policy_error", detail=f"planning took over the {plan_time_limit_s:g} s limit",
-                           timings={"render": t_render, "plan": time.perf_counter() - t1})
-    except Exception as exc:  # a user's policy may raise anything
-        return TrialResult(False, "policy_error", detail=f"{type(exc).__name__}: {exc}",
-                           timings={"render": t_render, "plan": time.perf_counter() - t1})
-    t_plan = time.perf_counter() - t1
-    replan = (lambda wrist: list(policy.plan(policy_input(wrist, allow_mask)))) if env.cfg.replan_hz > 0 else None
-    result = env.execute(grasps, obs, replan=replan)
-    result.timings = {"render": round(t_render, 5), "plan": round(t_plan, 5), **result.timings}
+    plan = call_policy(policy, obs.for_policy(allow_mask), seed, plan_time_limit_s)
+    if plan.error:
+        return TrialResult(False, "policy_error", detail=plan.error, timings={"render": t_render, "plan": plan.seconds})
+    replan = (lambda wrist: call_policy(policy, wrist.for_policy(allow_mask))) if env.cfg.replan_hz > 0 else None
+    result = env.execute(plan.grasps, obs, replan=replan)
+    result.timings = {"render": round(t_render, 5), "plan": round(plan.seconds, 5), **result.timings}
     return result
 
 
@@ -150,13 +126,9 @@ def single_thread_torch() -> None:
 
 @dataclass
 class _ObjectTrials:
-    """A worker's models for one object, reused across its poses."""
-    obj: SimObject | None = None
-    asset: str = ""
-    scene_model: object = None
-    env: TrialEnv | None = None
+    """A worker's models for one object, reused across its poses (or why it was rejected)."""
+    sim: ObjectSim | None = None
     rejected: str = ""
-    scene_key: str = ""  # bench.sim.scene_cache.scene_key: its scenes' cache key
 
 
 class _PlanByParent:
@@ -214,13 +186,11 @@ class TrialJob:
     def open(self, task: Task) -> _ObjectTrials:
         spec: ObjectSpec = task.payload
         try:
-            obj = build_object(spec)
-            _, scene_model = build_scene_model(obj, self.cfg.scene)
-            env = TrialEnv(obj, self.cfg.scene, self.cfg.trial, alone_model=scene_model)
+            sim = ObjectSim.open(spec, self.cfg.scene, self.cfg.trial)
+            sim.env().on_step = self._recorder
         except BenchError as exc:
             return _ObjectTrials(rejected=str(getattr(exc, "problem", exc)))
-        env.on_step = self._recorder
-        return _ObjectTrials(obj, object_hash(obj), scene_model, env, scene_key=scene_key(obj, self.cfg.scene))
+        return _ObjectTrials(sim)
 
     def _skip(self, spec: ObjectSpec, pose: int, why: str, detail: str) -> UnitResult:
         seed = scene_seed(self.cfg.seed, spec.id, pose)
@@ -235,14 +205,14 @@ class TrialJob:
         seed = scene_seed(cfg.seed, spec.id, pose)
         t0 = time.perf_counter()
         try:
-            scene = settled_scene(ctx.obj, seed, cfg.scene, ctx.scene_model, ctx.scene_key)
+            scene = ctx.sim.scene(seed)
         except UnsettledScene as exc:  # reported and skipped: never observed in motion
             return self._skip(spec, pose, "unsettled", str(exc))
         except BenchError as exc:
             return self._skip(spec, pose, "rejected", str(exc))
         t_settle = time.perf_counter() - t0
         name = trial_stem(spec.id, pose)
-        env, recorder = ctx.env, self._recorder
+        env, recorder = ctx.sim.env(), self._recorder
         obs_dir = self.out / OBSERVATIONS_DIR if self.save_observations else None
 
         def on_observation(o: Observation) -> None:
@@ -258,7 +228,7 @@ class TrialJob:
         assert result.success or result.reason in FAILURE_REASONS
         timings = {"settle": round(t_settle, 5), **result.timings}
         result.timings = {}
-        record = trial_record(cfg, spec, pose, seed, scene, result, ctx.asset)
+        record = trial_record(cfg, spec, pose, seed, scene, result, ctx.sim.asset_hash)
         del record["timings"]  # not a function of the config: they go to timings.jsonl
         self._units_run += 1
         return UnitResult(record, {"timings": timings, "worker_pid": os.getpid(), "worker_unit": self._units_run,
@@ -277,21 +247,8 @@ class TrialJob:
         stats.requests += len(payloads)
         stats.batches += 1
         stats.largest_batch = max(stats.largest_batch, len(payloads))
-        seeds, inputs = [s for s, _ in payloads], [o for _, o in payloads]
-        if callable(getattr(policy, "plan_batch", None)):
-            try:
-                return [("ok", list(g)) for g in policy.plan_batch(inputs, seeds)]
-            except Exception as exc:  # a user's policy may raise anything: every trial of the batch
-                return [("error", f"{type(exc).__name__}: {exc}")] * len(payloads)
-        answers = []
-        for seed, obs in payloads:
-            try:
-                if hasattr(policy, "reset"):
-                    policy.reset(seed)
-                answers.append(("ok", list(policy.plan(obs))))
-            except Exception as exc:
-                answers.append(("error", f"{type(exc).__name__}: {exc}"))
-        return answers
+        plans = call_policy_batch(policy, [o for _, o in payloads], [s for s, _ in payloads])
+        return [("error", p.error) if p.error else ("ok", p.grasps) for p in plans]
 
     def crashed(self, task: Task, pose: int, detail: str) -> UnitResult:
         spec = task.payload

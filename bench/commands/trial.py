@@ -7,22 +7,15 @@ from dataclasses import replace
 from pathlib import Path
 
 import cv2
-import numpy as np
 
-from bench.camera import px_to_metres
 from bench.errors import BenchError
 from bench.grasp import Rectangle
-from bench.objects.asset import build_object
 from bench.objects.sets import find_object, resolve_set
-from bench.sim.robot.gripper import JAW_SIZES
+from bench.sim.object_sim import ObjectSim
+from bench.sim.robot.gripper import nearest_jaw_size
 from bench.sim.render import shared_renderer
-from bench.sim.scene import SIDE_CAMERA, SceneConfig, make_scene
-from bench.sim.trial import TrialConfig, TrialEnv
-
-
-def nearest_jaw_size(jaw_px: float, K: np.ndarray, depth: float) -> float:
-    metres = px_to_metres(jaw_px, K, depth)
-    return min(JAW_SIZES, key=lambda j: abs(j - metres))
+from bench.sim.scene import SIDE_CAMERA, SceneConfig
+from bench.sim.trial import TrialConfig
 
 
 def run_given_grasp(set_name: str, object_id: str, seed: int, line: str, robot: str = "ur5",
@@ -36,15 +29,13 @@ def run_given_grasp(set_name: str, object_id: str, seed: int, line: str, robot: 
         rect = Rectangle.parse(line)
     except ValueError as exc:
         raise BenchError(f"--grasp: {exc}") from None
-    obj = build_object(find_object(resolve_set(set_name, units), object_id))
-    scene = make_scene(obj, seed, scene_cfg)
+    sim = ObjectSim.open(find_object(resolve_set(set_name, units), object_id), scene_cfg, trial_cfg)
+    scene = sim.scene(seed)
     cam = scene_cfg.camera
     if jaw_m is None:  # the line's jaw (pixels) picks the nearest of Jacquard's jaw sizes
         jaw_m = nearest_jaw_size(rect.jaw, cam.K, cam.height - scene.object_pos[2])
-    trial_cfg = replace(trial_cfg, gripper=replace(trial_cfg.gripper, jaw=jaw_m))
-    env = TrialEnv(obj, scene_cfg, trial_cfg)
-    env.reset(scene)
-    obs = env.observe()
+    scene, obs = sim.observe(seed, jaw=jaw_m)
+    env = sim.env(jaw_m)
     on_phase = None
     if frames is not None:
         frames.mkdir(parents=True, exist_ok=True)

@@ -3,7 +3,7 @@
 Per scene (object, pose k): render RGB-D and mask, sample candidates (bench.labelling.sampler),
 run each with the labelling trial (floating gripper, 2 cm jaw; shortened: it starts at the
 pre-grasp pose and stops after the lift, see TrialConfig.start_at_pregrasp/stop_after_lift;
-its agreement with the full trial is measured by `python -m bench.labelling.agreement`), and
+its agreement with the full trial is measured by `python -m bench.measure.agreement`), and
 retest every success with each of Jacquard's jaw sizes. Files, per image, in Jacquard's
 layout: `<id>/<k>_<id>_{RGB.png, perfect_depth.tiff, mask.png, grasps.txt, candidates.jsonl}`
 plus the top-level `scenes.jsonl` (everything `bench trial` needs to replay a label),
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import cv2
@@ -30,15 +30,13 @@ from bench.errors import BenchError
 from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
 from bench.camera import metres_to_px, object_depth
 from bench.grasp import Rectangle
-from bench.objects.asset import build_object
 from bench.objects.sets import ObjectSpec, resolve_set
 from bench.results.summary import file_safe
 from bench.provenance import git_commit, package_versions
 from bench.results.summary import is_crashed, read_trials
 from bench.sim.robot.gripper import JAW_SIZES
-from bench.commands.run import scene_seed
-from bench.sim.scene import SceneConfig, build_scene_model
-from bench.sim.scene_cache import scene_key, settled_scene
+from bench.sim.object_sim import ObjectSim
+from bench.sim.scene import SceneConfig, scene_seed
 from bench.sim.trial import TrialConfig, TrialEnv
 
 
@@ -67,45 +65,25 @@ def _rounded(r: Rectangle) -> Rectangle:
     return Rectangle.parse(r.line(), r.score)
 
 
-@dataclass
-class _ObjectLabelling:
-    """A worker's models for one object, shared by its images: one per jaw size, each
-    compiled when first needed (an object without a positive never needs the retests')."""
-    obj: object = None
-    scene_model: object = None
-    cfg: DatasetConfig | None = None
-    envs: dict = field(default_factory=dict)
-    rejected: str = ""
-    scene_key: str = ""  # bench.sim.scene_cache.scene_key: its scenes' cache key
-
-    def env(self, jaw: float) -> TrialEnv:
-        if jaw not in self.envs:
-            trial = replace(self.cfg.trial, gripper=replace(self.cfg.trial.gripper, jaw=jaw))
-            self.envs[jaw] = TrialEnv(self.obj, self.cfg.scene, trial, alone_model=self.scene_model)
-        return self.envs[jaw]
-
-
-def open_object(spec: ObjectSpec, cfg: DatasetConfig) -> _ObjectLabelling:
+def open_object(spec: ObjectSpec, cfg: DatasetConfig) -> ObjectSim | str:
+    """The object's models, shared by its images (one env per jaw size, each compiled when
+    first needed: an object without a positive never needs the retests'), or why it was rejected."""
     try:
-        obj = build_object(spec)
-        _, scene_model = build_scene_model(obj, cfg.scene)
+        return ObjectSim.open(spec, cfg.scene, cfg.trial)
     except BenchError as exc:
-        return _ObjectLabelling(rejected=str(getattr(exc, "problem", exc)))
-    return _ObjectLabelling(obj, scene_model, cfg, scene_key=scene_key(obj, cfg.scene))
+        return str(getattr(exc, "problem", exc))
 
 
-def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path, models: _ObjectLabelling | None = None) -> dict:
+def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path, models: ObjectSim | str | None = None) -> dict:
     """Render, sample, label and write one image; returns its scenes.jsonl record."""
-    models = models or open_object(spec, cfg)
-    if models.rejected:
-        raise BenchError(models.rejected)
-    obj = models.obj
+    models = models if models is not None else open_object(spec, cfg)
+    if isinstance(models, str):
+        raise BenchError(models)
     seed = scene_seed(cfg.seed, spec.id, k)
-    scene = settled_scene(obj, seed, cfg.scene, models.scene_model, models.scene_key)
     base_jaw = cfg.trial.gripper.jaw
-    env = models.env(min(cfg.jaw_sizes, key=lambda j: abs(j - base_jaw)))
-    env.reset(scene)
-    obs = env.observe()
+    first_jaw = min(cfg.jaw_sizes, key=lambda j: abs(j - base_jaw))
+    scene, obs = models.observe(seed, jaw=first_jaw)
+    env = models.env(first_jaw)
     rng = np.random.default_rng(seed + 7919 * (k + 1))
     candidates = [_rounded(c) for c in sample_candidates(obs.depth, obs.mask, obs.K, rng, cfg.sampler)]
     obj_depth = object_depth(obs.depth, obs.mask)  # a label's jaw is measured at the object
@@ -157,14 +135,14 @@ class LabelJob:
     def setup(self) -> None:
         pass
 
-    def open(self, task: Task) -> _ObjectLabelling:
+    def open(self, task: Task) -> ObjectSim | str:
         return open_object(task.payload, self.cfg)
 
     def _skip(self, spec: ObjectSpec, k: int, why: str, detail: str) -> UnitResult:
         return UnitResult({"object": spec.id, "pose": k, "scene_seed": scene_seed(self.cfg.seed, spec.id, k),
                            "skipped": why, "detail": detail}, messages=[f"{why} {spec.id} {k}: {detail}"])
 
-    def run(self, ctx: _ObjectLabelling, task: Task, k: int) -> UnitResult:
+    def run(self, ctx: ObjectSim | str, task: Task, k: int) -> UnitResult:
         t0 = time.perf_counter()
         try:
             record = label_image(task.payload, k, self.cfg, self.out, ctx)

@@ -31,7 +31,7 @@ import numpy as np
 from bench.grasp import WorldGrasp
 from bench.objects.asset import build_object
 from bench.objects.sets import resolve_set
-from bench.sim.robot.ur5 import HOME, JOINTS, UR5
+from bench.sim.robot.ur5 import HOME, JOINTS
 from bench.sim.scene import SceneConfig
 from bench.sim.trial import TrialConfig, TrialEnv
 

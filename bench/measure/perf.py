@@ -235,24 +235,20 @@ def _churn(n_objects: int, passes: int) -> list[float]:
     """In a fresh process: build, compile, settle and render the first n YCB objects, one
     after another and `passes` times over, as a worker meets objects; RSS after each pass."""
     from bench.execution.backends import _trim_heap
-    from bench.objects.asset import build_object
+    from bench.commands.run import resident_mb
     from bench.objects.sets import resolve_set
-    from bench.commands.run import resident_mb, scene_seed
-    from bench.sim.scene import SceneConfig, UnsettledScene, build_scene_model
-    from bench.sim.scene_cache import scene_key, settled_scene
-    from bench.sim.trial import TrialConfig, TrialEnv
+    from bench.sim.object_sim import ObjectSim
+    from bench.sim.scene import SceneConfig, UnsettledScene, scene_seed
+    from bench.sim.trial import TrialConfig
 
     cfg, out = SceneConfig(), []
     for _ in range(passes):
         for spec in resolve_set("ycb")[:n_objects]:
             _trim_heap()  # as a worker does between objects
-            obj = build_object(spec)
-            _, model = build_scene_model(obj, cfg)
-            env = TrialEnv(obj, cfg, TrialConfig(robot="floating"), alone_model=model)
+            sim = ObjectSim.open(spec, cfg, TrialConfig(robot="floating"))
             for k in range(5):
                 try:
-                    env.reset(settled_scene(obj, scene_seed(0, spec.id, k), cfg, model, scene_key(obj, cfg)))
-                    env.observe()
+                    sim.observe(scene_seed(0, spec.id, k))
                     break
                 except UnsettledScene:
                     continue

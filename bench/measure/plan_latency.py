@@ -12,18 +12,17 @@ import argparse
 import json
 import platform
 import sys
-import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from bench.objects.asset import build_object
 from bench.objects.sets import resolve_set
-from bench.policy import load_policy, parse_policy_options
-from bench.commands.run import policy_input, scene_seed
-from bench.sim.scene import SceneConfig, UnsettledScene, make_scene
-from bench.sim.trial import TrialConfig, TrialEnv
+from bench.errors import BenchError
+from bench.policy import call_policy, load_policy, parse_policy_options
+from bench.sim.object_sim import ObjectSim
+from bench.sim.scene import SceneConfig, UnsettledScene, scene_seed
+from bench.sim.trial import TrialConfig
 
 WARMUP = 5
 
@@ -33,14 +32,12 @@ def observations(objects: str, n: int, seed: int = 0) -> list:
     obs, pose = [], 0
     while len(obs) < n:
         for spec in specs:
-            obj = build_object(spec)
+            sim = ObjectSim.open(spec, SceneConfig(), TrialConfig(robot="floating"))
             try:
-                scene = make_scene(obj, scene_seed(seed, spec.id, pose), SceneConfig())
+                _, seen = sim.observe(scene_seed(seed, spec.id, pose))
             except UnsettledScene:
                 continue
-            env = TrialEnv(obj, SceneConfig(), TrialConfig(robot="floating"))
-            env.reset(scene)
-            obs.append(policy_input(env.observe(), allow_mask=True))
+            obs.append(seen.for_policy(allow_mask=True))
             if len(obs) == n:
                 break
         pose += 1
@@ -56,12 +53,13 @@ def measure(policy_name: str, options: dict[str, str], n: int, threads: int, obj
         torch.set_num_threads(threads)
     obs = observations(objects, n)
     for o in obs[:WARMUP]:
-        policy.plan(o)
+        call_policy(policy, o)
     times, parts = [], []
     for o in obs:
-        t0 = time.perf_counter()
-        policy.plan(o)
-        times.append(time.perf_counter() - t0)
+        plan = call_policy(policy, o)
+        if plan.error:
+            raise BenchError(f"policy '{policy_name}' failed to plan: {plan.error}")
+        times.append(plan.seconds)
         if getattr(policy, "last_timing", None):
             parts.append(dict(policy.last_timing))
     ms = 1000 * np.array(times)

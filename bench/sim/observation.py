@@ -1,27 +1,17 @@
-"""What a policy sees, and writing it in Jacquard's file naming."""
+"""Rendering what a policy sees (bench.policy.Observation), and writing it in Jacquard's file naming."""
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
 import mujoco
 import numpy as np
 
+from bench.policy import Observation
 from bench.sim.render import shared_renderer
 from bench.sim.scene import CAMERA, Scene, SceneConfig, object_geom_ids, object_qpos_adr
-
-
-@dataclass
-class Observation:
-    rgb: np.ndarray  # (H, W, 3) uint8
-    depth: np.ndarray  # (H, W) float32, metres, z-depth
-    mask: np.ndarray  # (H, W) bool, the object
-    K: np.ndarray  # 3x3 intrinsics
-    cam_pose: np.ndarray  # 4x4 world-from-camera, OpenCV axes
-    meta: dict = field(default_factory=dict)
 
 
 def place_object(model: mujoco.MjModel, data: mujoco.MjData, scene: Scene) -> None:

@@ -28,6 +28,7 @@ another orientation drawn from the same seed; after `max_drop_attempts` the scen
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import asdict, dataclass, field
 
 import mujoco
@@ -87,6 +88,12 @@ class SceneConfig:
     settle_tolerance: float = 0.0005  # m: no hull point moved more than this ...
     settle_hold: float = 0.25  # ... over this many seconds: at rest
     max_drop_attempts: int = 5  # drops (new orientations) before the scene is given up
+
+
+def scene_seed(seed: int, object_id: str, pose: int) -> int:
+    """A scene seed per (run seed, object, pose), stable across machines and set orderings."""
+    digest = hashlib.sha256(f"{seed}|{object_id}|{pose}".encode()).digest()
+    return int.from_bytes(digest[:4], "little")
 
 
 def physics_from_record(record: dict) -> PhysicsConfig:

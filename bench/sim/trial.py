@@ -42,6 +42,7 @@ from bench.grasp import Grasp, Rectangle, WorldGrasp, WorldGraspConfig, as_recta
 from bench.objects.asset import SimObject
 from bench.sim.model_cache import compile_cached
 from bench.sim.observation import Observation, observe, observe_from, place_object
+from bench.policy import Plan
 from bench.provenance import object_hash
 from bench.sim.robot.base import Robot
 from bench.sim.robot.gripper import FingerDrive, GripperConfig, GripperHandles
@@ -436,9 +437,10 @@ class TrialEnv:
         return None
 
     def execute(self, grasps: list[Grasp], obs: Observation, on_phase: Callable[[str], None] | None = None,
-                replan: Callable[[Observation], list[Grasp]] | None = None) -> TrialResult:
+                replan: Callable[[Observation], Plan] | None = None) -> TrialResult:
         """Run the first reachable grasp; `on_phase(name)` is called after each phase;
-        `replan(wrist_observation)` is the policy, asked again when TrialConfig.replan_hz > 0."""
+        `replan(wrist_observation)` asks the policy again (bench.policy.call_policy) when
+        TrialConfig.replan_hz > 0."""
         timings: dict[str, float] = {}
         if not grasps:
             return TrialResult(False, "no_grasp", timings=timings)
@@ -523,10 +525,10 @@ class TrialEnv:
         grasp as the new goal (while tracking, only one within replan_track of the current
         goal). A policy that fails here leaves the goal as it was."""
         wrist = self.observe_wrist()
-        try:
-            grasps = list(self._replan(wrist))
-        except Exception:  # a user's policy may raise anything; the last plan stands
+        plan = self._replan(wrist)
+        if plan.error:  # the policy raised: the last plan stands
             return
+        grasps = plan.grasps
         if tracking:
             jaw_px = metres_to_px(self.cfg.gripper.jaw, wrist.K, table_depth(wrist.depth))
             grasps = [gr for gr in grasps if np.linalg.norm(

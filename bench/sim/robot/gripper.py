@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from bench.camera import JAW_M, MAX_OPENING_M
+from bench.camera import JAW_M, MAX_OPENING_M, px_to_metres
 from bench.sim.scene import ROBOT_CONAFFINITY, ROBOT_CONTYPE
 
 JAW_SIZES = (0.01, 0.02, 0.03, 0.04, 0.06)  # Jacquard's jaw sizes, metres
@@ -39,6 +39,12 @@ LOCK_SLACK = 1e-4  # m: a locked finger may sit this far inside its commanded op
 # m a closing finger may move back out: a transmission's backlash. Without it the limit would
 # freeze the momentary dent of the impact (contacts are stiff, not rigid) and fight the contact.
 RATCHET_BACKLASH = 0.001
+
+
+def nearest_jaw_size(jaw_px: float, K: np.ndarray, depth: float) -> float:
+    """The one of Jacquard's jaw sizes nearest to a jaw of `jaw_px` pixels at z-depth `depth`."""
+    metres = px_to_metres(jaw_px, K, depth)
+    return min(JAW_SIZES, key=lambda j: abs(j - metres))
 
 
 @dataclass(frozen=True)

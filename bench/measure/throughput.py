@@ -1,6 +1,6 @@
 """`make perf-dataset`: labelled candidates per minute, per core and on all cores.
 
-    python -m bench.labelling.throughput [--objects ycb] [--limit 6] [--candidates 64]
+    python -m bench.measure.throughput [--objects ycb] [--limit 6] [--candidates 64]
 
 Generates the same small dataset twice into temporary folders, with 1 worker and with one
 worker per core, and reports candidates per minute of wall time (the jaw-size retests of the

@@ -1,6 +1,6 @@
 """Label honesty: replay a seeded sample of written positive grasps with `bench trial`.
 
-    python -m bench.labelling.replay DATA_DIR [--samples 100] [--seed 0]
+    python -m bench.measure.replay DATA_DIR [--samples 100] [--seed 0]
 
 Each sampled grasps.txt line is run by the code of `bench trial --robot floating` (full
 trial, moving from the parked pose, jaw size from the line) in its recorded scene.

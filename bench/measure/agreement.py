@@ -1,6 +1,6 @@
 """How well the shortened labelling trial agrees with the full benchmark trial.
 
-    python -m bench.labelling.agreement [--objects ycb] [--limit 10] [--candidates 40]
+    python -m bench.measure.agreement [--objects ycb] [--limit 10] [--candidates 40]
 
 For each object's first scene, candidates are sampled as `bench dataset` does and run both
 with the labelling trial and with the full trial of `bench trial --robot floating` (moves
@@ -20,11 +20,10 @@ from bench.cli import add_physics_arguments, scene_config
 
 from bench.labelling.generate import DatasetConfig, _rounded
 from bench.labelling.sampler import sample_candidates
-from bench.objects.asset import build_object
 from bench.objects.sets import resolve_set
-from bench.commands.run import scene_seed
-from bench.sim.scene import SceneConfig, UnsettledScene, make_scene
-from bench.sim.trial import TrialConfig, TrialEnv
+from bench.sim.object_sim import ObjectSim
+from bench.sim.scene import SceneConfig, UnsettledScene, scene_seed
+from bench.sim.trial import TrialConfig
 
 
 def measure(objects: str, limit: int, candidates: int, seed: int = 0, units: str | None = None,
@@ -35,16 +34,13 @@ def measure(objects: str, limit: int, candidates: int, seed: int = 0, units: str
     t_label = t_full = 0.0
     unsettled = []
     for spec in resolve_set(objects, units)[:limit]:
-        obj = build_object(spec)
+        sim = ObjectSim.open(spec, cfg.scene, cfg.trial)
         try:
-            scene = make_scene(obj, scene_seed(seed, spec.id, 0), cfg.scene)
+            scene, obs = sim.observe(scene_seed(seed, spec.id, 0))
         except UnsettledScene:  # never observed in motion: left out, and listed
             unsettled.append(spec.id)
             continue
-        short = TrialEnv(obj, cfg.scene, cfg.trial)
-        full = TrialEnv(obj, cfg.scene, TrialConfig(robot="floating"))
-        short.reset(scene)
-        obs = short.observe()
+        short, full = sim.env(), sim.env(trial=TrialConfig(robot="floating"))
         rng = np.random.default_rng(seed)
         for cand in (_rounded(c) for c in sample_candidates(obs.depth, obs.mask, obs.K, rng, cfg.sampler)):
             t0 = time.perf_counter()
