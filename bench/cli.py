@@ -10,6 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from bench.errors import BenchError
+from bench.results.runs import format_rate
 from bench.sim.robot import ROBOTS
 
 
@@ -99,9 +100,8 @@ def _run(args: argparse.Namespace) -> int:
     summary = run_benchmark(cfg, out, save_observations=args.observations, video=args.video,
                             execution=execution_config(args), shared_planner=args.shared_planner)
     print((out / "per_object.md").read_text())
-    lo, hi = summary["ci95"]
-    print(f"{summary['policy']}: {summary['successes']}/{summary['trials']} = {100 * summary['success_rate']:.1f}% "
-          f"(95% CI {100 * lo:.1f}-{100 * hi:.1f}%)  results in {out}/")
+    print(f"{summary['policy']}: {format_rate(summary['successes'], summary['trials'], summary['ci95'])}  "
+          f"results in {out}/")
     return crash_exit(summary["crashed"], summary["trials"] + summary["crashed"], "trials",
                       f'the "crashed" lines of {out / "trials.jsonl"}')
 
@@ -146,10 +146,8 @@ def _eval_rect(args: argparse.Namespace) -> int:
     data = Path(args.data)
     out = Path(args.out or f"results/rect_{args.policy.replace(':', '_').replace('.', '_')}_{data.name}_{args.split}")
     summary = eval_rect(cfg, data, out)
-    lo, hi = summary["ci95"]
     print((out / "per_object.md").read_text())
-    print(f"rectangle metric: {summary['successes']}/{summary['trials']} = {100 * summary['success_rate']:.1f}% "
-          f"(95% CI {100 * lo:.1f}-{100 * hi:.1f}%)")
+    print(f"rectangle metric: {format_rate(summary['successes'], summary['trials'], summary['ci95'])}")
     if summary["agreement_with_simulation"]:
         print("agreement with simulated trials:", json.dumps(summary["agreement_with_simulation"]))
     print(f"results in {out}/")

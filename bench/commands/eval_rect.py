@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from bench.labelling.generate import image_records
+from bench.data.scenes import image_records, is_generated
+from bench.data.splits import SPLITS_FILE, read_splits, split_members
 from bench.data.jacquard import iter_jacquard, read_depth, read_grasps_txt, read_mask, read_rgb
 from bench.errors import BenchError
 from bench.camera import JAW_M, metres_to_px, table_depth
@@ -30,6 +31,7 @@ from bench.metrics.rect import rect_correct, rect_iou
 from bench.objects.sets import find_object, resolve_set
 from bench.policy import PolicyInput, call_policy, load_policy
 from bench.provenance import git_commit, package_versions
+from bench.results.runs import TRIALS_FILE
 from bench.results.summary import summarize, write_summary, write_tables
 from bench.sim.object_sim import ObjectSim
 from bench.sim.robot.gripper import nearest_jaw_size
@@ -56,18 +58,13 @@ class RectEvalConfig:
 def _selected(data: Path, cfg: RectEvalConfig) -> set[str] | None:
     if cfg.split == "all":
         return None
-    path = data / "splits.json"
-    if not path.is_file():
-        raise BenchError(f"{data}: no splits.json (use --split all for a folder without splits)")
-    splits = json.loads(path.read_text())
-    try:
-        return set(splits[cfg.split_kind]["images"][cfg.split])
-    except KeyError:
-        raise BenchError(f"{path}: no {cfg.split_kind} split '{cfg.split}'") from None
+    if not (data / SPLITS_FILE).is_file():
+        raise BenchError(f"{data}: no {SPLITS_FILE} (use --split all for a folder without splits)")
+    return split_members(read_splits(data), cfg.split_kind, "images", cfg.split, data / SPLITS_FILE)
 
 
 def _generated_samples(data: Path, chosen: set[str] | None):
-    for rec in image_records(data / "scenes.jsonl"):
+    for rec in image_records(data):
         key = f"{rec['folder']}/{rec['image']}"
         if chosen is not None and key not in chosen:
             continue
@@ -122,7 +119,7 @@ class _Simulator:
 def eval_rect(cfg: RectEvalConfig, data: Path, out: Path, show_progress: bool = True) -> dict:
     if not data.is_dir():
         raise BenchError(f"{data}: not a directory")
-    generated = (data / "scenes.jsonl").is_file()
+    generated = is_generated(data)
     chosen = _selected(data, cfg) if generated or cfg.split != "all" else None
     samples = _generated_samples(data, chosen) if generated else _jacquard_samples(data)
     policy = load_policy(cfg.policy, cfg.policy_options)
@@ -147,7 +144,7 @@ def eval_rect(cfg: RectEvalConfig, data: Path, out: Path, show_progress: bool = 
                 row["sim_success"], row["sim_reason"] = sim.run(rec, rect, obs)
         rows.append(row)
     out.mkdir(parents=True, exist_ok=True)
-    with (out / "trials.jsonl").open("w") as fh:
+    with (out / TRIALS_FILE).open("w") as fh:
         fh.writelines(json.dumps(r) + "\n" for r in rows)
     header = {"metric_name": "Rectangle metric", "policy": cfg.policy, "policy_options": cfg.policy_options, "objects": str(data), "split": cfg.split,
               "split_kind": cfg.split_kind, "allow_mask": cfg.allow_mask, "skipped_without_ground_truth": skipped,

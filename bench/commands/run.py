@@ -14,16 +14,17 @@ import cv2
 import numpy as np
 
 from bench.cache import write_atomic
+from bench.data.splits import SPLITS_FILE, read_splits, split_members
 from bench.errors import BenchError
 from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
 from bench.execution.backends import ask_parent
 from bench.grasp import Grasp
 from bench.objects.sets import ObjectSpec, resolve_set
-from bench.sim.observation import Observation
-from bench.policy import PolicyInput, call_policy, call_policy_batch, load_policy
+from bench.policy import Observation, PolicyInput, call_policy, call_policy_batch, load_policy
 from bench.provenance import git_commit, package_versions
-from bench.results.summary import (OBSERVATIONS_DIR, VIDEOS_DIR, read_trials, summarize, trial_stem, write_summary,
-                           write_tables)
+from bench.results.runs import (OBSERVATIONS_DIR, TIMINGS_FILE, TIMINGS_SUMMARY_FILE, TRIALS_FILE, VIDEOS_DIR,
+                                read_trials, trial_stem)
+from bench.results.summary import summarize, write_summary, write_tables
 from bench.sim.scene import SceneConfig, UnsettledScene, scene_seed
 from bench.sim.object_sim import ObjectSim
 from bench.sim.trial import FAILURE_REASONS, TrialConfig, TrialEnv, TrialResult
@@ -81,13 +82,10 @@ def objects_of_split(specs: list[ObjectSpec], split: str) -> list[ObjectSpec]:
     """The specs whose objects are in `DATA_DIR:NAME`, the object-wise split NAME (train, val,
     test) of a data set made by `bench dataset` (its splits.json)."""
     folder, sep, name = split.rpartition(":")
-    path = Path(folder) / "splits.json"
+    path = Path(folder) / SPLITS_FILE
     if not sep or not path.is_file():
-        raise BenchError(f"--split {split!r}: expected DATA_DIR:NAME with DATA_DIR/splits.json")
-    try:
-        wanted = set(json.loads(path.read_text())["object_wise"]["objects"][name])
-    except (KeyError, json.JSONDecodeError):
-        raise BenchError(f"{path}: has no object-wise split '{name}'") from None
+        raise BenchError(f"--split {split!r}: expected DATA_DIR:NAME with DATA_DIR/{SPLITS_FILE}")
+    wanted = split_members(read_splits(Path(folder)), "object_wise", "objects", name, path)
     chosen = [s for s in specs if s.id in wanted]
     if not chosen:
         raise BenchError(f"{path}: none of the '{name}' objects is in this object set")
@@ -285,7 +283,7 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_ob
     policy = load_policy(cfg.policy, cfg.policy_options)  # here too: a bad name or option fails at once
     out = Path(out).resolve()
     config_doc = json.loads(json.dumps(asdict(cfg)))
-    folder = RunFolder(out, config_doc, _identity, records="trials.jsonl", extras="timings.jsonl")
+    folder = RunFolder(out, config_doc, _identity, records=TRIALS_FILE, extras=TIMINGS_FILE)
     finished = folder.open()
     for stale in [*out.glob(f"{OBSERVATIONS_DIR}/*.tmp.jpg"), *out.glob(f"{VIDEOS_DIR}/*.tmp.mp4")]:
         stale.unlink()  # half-written by a worker that was killed (bench.cache.write_atomic's names)
@@ -330,9 +328,9 @@ def write_timings(out: Path, order: list, this_run: dict) -> None:
     """timings.json: mean seconds per stage over the run's trials (timings.jsonl) and how
     this invocation ran. Kept apart from summary.json, which is a function of the config."""
     rank = set(order)
-    rows = [r for r in read_trials(out / "timings.jsonl") if (r["object"], r["pose"]) in rank]
+    rows = [r for r in read_trials(out / TIMINGS_FILE) if (r["object"], r["pose"]) in rank]
     doc = {"timing_means_s": timing_means(rows), "this_run": this_run}
-    (out / "timings.json").write_text(json.dumps(doc, indent=2) + "\n")
+    (out / TIMINGS_SUMMARY_FILE).write_text(json.dumps(doc, indent=2) + "\n")
 
 
 def timing_means(trials: list[dict]) -> dict[str, float]:

@@ -7,7 +7,7 @@ from pathlib import Path
 from bench.objects.sets import find_object, resolve_set
 from bench.sim.object_sim import ObjectSim
 from bench.sim.observation import write_observation
-from bench.results.summary import file_safe
+from bench.results.runs import file_safe
 from bench.sim.scene import SceneConfig
 
 

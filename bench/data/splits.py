@@ -6,7 +6,12 @@ validation. In the object-wise split no object has images on both sides.
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
+
+from bench.errors import BenchError
 
 
 def split_ids(ids: list[str], seed: int, test_fraction: float = 0.2, val_fraction: float = 0.1) -> dict[str, list[str]]:
@@ -32,3 +37,26 @@ def make_splits(images: list[tuple[str, str]], seed: int) -> dict:
         "object_wise": {"objects": by_object, "images": object_wise},
         "image_wise": {"images": split_ids([i for _, i in images], seed + 1)},
     }
+
+
+SPLITS_FILE = "splits.json"
+
+
+def read_splits(folder: Path) -> dict:
+    """`folder/splits.json`; BenchError naming the file when it is missing or not JSON."""
+    path = Path(folder) / SPLITS_FILE
+    if not path.is_file():
+        raise BenchError(f"{folder}: no {SPLITS_FILE}")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError:
+        raise BenchError(f"{path}: not valid JSON") from None
+
+
+def split_members(splits: dict, kind: str, what: str, name: str, source: Path) -> set[str]:
+    """The ids in splits[kind][what][name] (kind object_wise or image_wise; what objects or
+    images; name train, val or test); BenchError naming `source` when there is no such split."""
+    try:
+        return set(splits[kind][what][name])
+    except (KeyError, TypeError):
+        raise BenchError(f"{source}: has no {kind} split '{name}'") from None

@@ -19,7 +19,7 @@ from typing import IO
 
 from bench.cache import write_atomic
 from bench.errors import BenchError
-from bench.results.summary import is_crashed, read_trials
+from bench.results.runs import is_crashed, read_trials
 
 UnitKey = tuple[str, Hashable]
 

@@ -31,9 +31,8 @@ from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, pr
 from bench.camera import metres_to_px, object_depth
 from bench.grasp import Rectangle
 from bench.objects.sets import ObjectSpec, resolve_set
-from bench.results.summary import file_safe
 from bench.provenance import git_commit, package_versions
-from bench.results.summary import is_crashed, read_trials
+from bench.results.runs import SCENES_FILE, TIMINGS_FILE, file_safe, is_crashed, read_trials
 from bench.sim.robot.gripper import JAW_SIZES
 from bench.sim.object_sim import ObjectSim
 from bench.sim.scene import SceneConfig, scene_seed
@@ -154,11 +153,6 @@ class LabelJob:
         return self._skip(task.payload, k, "crashed", detail)
 
 
-def image_records(path: Path) -> list[dict]:
-    """scenes.jsonl's labelled images (without the lines of rejected or crashed scenes)."""
-    return [r for r in read_trials(path) if "skipped" not in r]
-
-
 def _identity(config: dict) -> dict:
     """What every image depends on; --limit and --scenes-per-object only choose which images
     exist, so a dataset can be extended in place."""
@@ -177,7 +171,7 @@ def generate(cfg: DatasetConfig, out: Path, execution: ExecConfig | None = None,
         specs = specs[: cfg.limit]
     out = Path(out).resolve()
     config_doc = json.loads(json.dumps(asdict(cfg)))
-    folder = RunFolder(out, config_doc, _identity, records="scenes.jsonl", extras="timings.jsonl",
+    folder = RunFolder(out, config_doc, _identity, records=SCENES_FILE, extras=TIMINGS_FILE,
                        legacy_config=_legacy_config)
     for stale in out.rglob("*.tmp.*") if out.is_dir() else ():
         stale.unlink()  # half-written files of an interrupted run
@@ -213,7 +207,7 @@ def generate(cfg: DatasetConfig, out: Path, execution: ExecConfig | None = None,
             "positives": sum(r["positives"] for r in records), "grasp_lines": sum(r["grasp_lines"] for r in records),
             "rejected": skipped, "crashed": len(crashed), "crashed_units": crashed}
     _write_atomic(out / "dataset.json", lambda p: p.write_text(json.dumps(meta, indent=1) + "\n"))
-    work_s = sum(r.get("seconds", 0.0) for r in read_trials(out / "timings.jsonl"))
+    work_s = sum(r.get("seconds", 0.0) for r in read_trials(out / TIMINGS_FILE))
     stats_doc = {"this_run": {"images": todo, "candidates": n_cand, "wall_s": round(wall, 1),
                               "execution": execution.describe(), "retried": stats.retried, "crashed": stats.crashed,
                               "candidates_per_min": round(60 * n_cand / wall, 1) if wall > 0 else None},

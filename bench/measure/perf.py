@@ -40,7 +40,7 @@ import bench.sim.trial
 from bench.labelling.generate import DatasetConfig, generate
 from bench.execution import ExecConfig
 from bench.provenance import git_commit
-from bench.results.summary import read_trials
+from bench.results.runs import read_trials
 from bench.commands.run import RunConfig, run_benchmark
 
 SHIPPED = ("centroid", "random", "ddnet", "dexnet", "dexnet-analytic", "ggcnn", "grconvnet")

@@ -15,14 +15,14 @@ from pathlib import Path
 import numpy as np
 
 from bench.data.jacquard import read_grasps_txt
-from bench.labelling.generate import image_records
+from bench.data.scenes import image_records
 from bench.sim.scene import SceneConfig, physics_from_record
 from bench.commands.trial import run_given_grasp
 
 
 def sample_positives(data: Path, samples: int, seed: int) -> list[tuple[dict, str]]:
     pairs = []
-    for rec in image_records(data / "scenes.jsonl"):
+    for rec in image_records(data):
         path = data / rec["folder"] / f"{rec['image']}_grasps.txt"
         pairs += [(rec, r.line()) for r in read_grasps_txt(path)]
     rng = np.random.default_rng(seed)

@@ -18,6 +18,7 @@ from pathlib import Path
 from bench.results.compare import compare_runs
 from bench.commands.run import RunConfig, run_benchmark
 from bench.sim.scene import PHYSICS_PROFILES, SceneConfig
+from bench.results.runs import format_rate
 from bench.stats import wilson_interval
 
 FRICTIONS = (0.25, 0.5, 1.0)
@@ -40,8 +41,8 @@ def run_grid(root: Path, objects: str, poses: int, robot: str, seed: int) -> Non
 
 
 def _rate(summary: dict) -> str:
-    lo, hi = wilson_interval(summary["successes"], summary["trials"])
-    return f"{summary['successes']}/{summary['trials']} = {100 * summary['success_rate']:.1f}% ({100 * lo:.0f}-{100 * hi:.0f})"
+    return format_rate(summary["successes"], summary["trials"], wilson_interval(summary["successes"], summary["trials"]),
+                       label="")
 
 
 def table(root: Path) -> str:

@@ -20,7 +20,8 @@ from bench.results.compare import compare_runs
 from bench.errors import BenchError
 from bench.report.figures import crop_around, draw_grasp, failure_chart, jpeg, read_rgb
 from bench.report.load import RunFolder
-from bench.results.summary import file_safe, summarize, trial_stem
+from bench.results.runs import file_safe, trial_stem
+from bench.results.summary import summarize
 from bench.stats import wilson_interval
 
 THUMB_PX = 96

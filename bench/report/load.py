@@ -6,9 +6,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from bench.results.compare import read_trials_lines
 from bench.errors import BenchError
-from bench.results.summary import OBSERVATIONS_DIR, VIDEOS_DIR, read_json, summarize, trial_stem
+from bench.results.runs import OBSERVATIONS_DIR, TRIALS_FILE, VIDEOS_DIR, open_run, trial_stem
+from bench.results.summary import summarize
 
 
 
@@ -35,23 +35,19 @@ class RunFolder:
 
 
 def load_run(folder: Path) -> RunFolder:
-    folder = Path(folder)
-    trials_path = folder / "trials.jsonl"
-    if not trials_path.is_file():
-        raise BenchError(f"{folder}: no trials.jsonl (not a `bench run` folder?)")
-    trials = read_trials_lines(trials_path)
-    config = read_json(folder / "config.json") if (folder / "config.json").is_file() else {}
-    summary_path = folder / "summary.json"
-    if summary_path.is_file():
-        summary, partial = read_json(summary_path), False
+    run = open_run(folder)
+    trials, config = run.trials, run.config
+    if run.finished:
+        summary, partial = run.summary, False
     else:
         header = {"metric_name": "Simulated grasp trials (partial run)", "policy": config.get("policy", "?"),
                   "objects": config.get("objects", "?"), "robot": config.get("robot"), "seed": config.get("seed"),
                   "config": config}
         summary, partial = summarize(trials, header), True
+    trials_path = run.path / TRIALS_FILE
     if not trials:
         raise BenchError(f"{trials_path}: no trials yet")
     if any("pose" not in t or "scene_seed" not in t for t in trials):
         raise BenchError(f"{trials_path}: not the trials of a `bench run` (no pose/scene_seed; "
                          "`bench eval-rect` folders are summarised in their per_object.md)")
-    return RunFolder(folder, trials, summary, config, partial)
+    return RunFolder(run.path, trials, summary, config, partial)

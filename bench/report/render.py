@@ -9,6 +9,8 @@ import html
 import os
 from pathlib import Path
 
+from bench.results.runs import format_rate
+
 FILES_DIR = "report_files"
 
 
@@ -22,8 +24,7 @@ def _pct(x: float) -> str:
 
 
 def _rate(c: dict) -> str:
-    lo, hi = c["ci95"]
-    return f"{c['successes']}/{c['trials']} = {_pct(c['rate'])} (95% Wilson CI {_pct(lo)}-{_pct(hi)})"
+    return format_rate(c["successes"], c["trials"], c["ci95"])
 
 
 def _pair_line(p: dict, runs: list[dict]) -> tuple[str, str, str, str]:

@@ -8,33 +8,14 @@ success rates must carry, which is why this test needs far fewer trials (bench/s
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from bench.errors import BenchError
-from bench.results.summary import is_crashed, read_json
+from bench.results.runs import format_rate, is_crashed, open_run
 from bench.stats import mcnemar_exact, wilson_interval
 
 Key = tuple[str, int, int]
 ALPHA = 0.05
-
-
-def read_trials_lines(path: Path) -> list[dict]:
-    """The trials of a trials.jsonl; a cut last line (an interrupted run) is skipped.
-
-    Only the last line can be cut (a resumed run rewrites the file without it), so a bad
-    line anywhere else means a damaged file and is an error, not something to drop silently.
-    """
-    lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
-    rows = []
-    for i, line in enumerate(lines):
-        try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError:
-            if i == len(lines) - 1:
-                break
-            raise BenchError(f"{path}: line {i + 1} is not JSON (a damaged file?)") from None
-    return [r for r in rows if "skipped" not in r]  # scenes that never settled were never trials
 
 
 def outcomes_by_scene(rows: list[dict], source: str) -> dict[Key, bool]:
@@ -65,20 +46,13 @@ def without_crashed(rows: list[dict], source: str, allow_crashed: bool) -> tuple
 
 
 def _load_run(folder: Path, allow_crashed: bool = False) -> tuple[dict[Key, bool], dict[Key, str], dict, set[Key]]:
-    """success and object by trial key, the summary ({} if the run has none yet) and the
+    """success and object by trial key, the summary (with at least its `policy`) and the
     keys of crashed units (see without_crashed)."""
-    path = folder / "trials.jsonl"
-    if not path.is_file():
-        raise BenchError(f"{folder}: no trials.jsonl (not a `bench run` folder?)")
-    rows, crashed = without_crashed(read_trials_lines(path), str(folder), allow_crashed)
-    success = outcomes_by_scene(rows, str(path))
+    run = open_run(folder)
+    rows, crashed = without_crashed(run.trials, str(folder), allow_crashed)
+    success = outcomes_by_scene(rows, str(folder / "trials.jsonl"))
     objects = {key: key[0] for key in success}
-    summary_path = folder / "summary.json"
-    # an interrupted run has trials but no summary yet
-    summary: dict = read_json(summary_path) if summary_path.is_file() else {}
-    if "policy" not in summary and rows:
-        summary["policy"] = rows[0].get("policy", "?")  # every trial records its policy too
-    return success, objects, summary, crashed
+    return success, objects, {**run.summary, "policy": run.policy}, crashed
 
 
 def _side(folder: Path, summary: dict, success: dict[Key, bool], keys: list[Key]) -> dict:
@@ -144,10 +118,6 @@ def compare_runs(run_a: Path, run_b: Path, allow_partial: bool = False, allow_cr
             "per_object": rows}
 
 
-def _pct(x: float) -> str:
-    return f"{100 * x:.1f}%"
-
-
 def format_compare(result: dict) -> str:
     """Markdown: the paired 2x2 table, both rates with 95% intervals, the McNemar verdict,
     and the objects on which A and B differ."""
@@ -167,8 +137,7 @@ def format_compare(result: dict) -> str:
               f"| **A failure** | {t['b_only']} | {t['neither']} | {t['b_only'] + t['neither']} |",
               f"| **total** | {t['both'] + t['b_only']} | {t['a_only'] + t['neither']} | {n} |", ""]
     for tag, s in (("A", a), ("B", b)):
-        lo, hi = s["ci95"]
-        lines.append(f"- {tag}: {s['successes']}/{n} = {_pct(s['rate'])} (95% Wilson CI {_pct(lo)}-{_pct(hi)})")
+        lines.append(f"- {tag}: {format_rate(s['successes'], n, s['ci95'])}")
     p = result["p_value"]
     lines.append(f"- Difference A - B: {100 * result['difference']:+.1f} points; "
                  f"exact McNemar p = {p:.4g} ({t['a_only']} A-only vs {t['b_only']} B-only pairs)")

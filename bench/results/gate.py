@@ -24,9 +24,9 @@ from pathlib import Path
 
 from scipy.stats import binom, fisher_exact
 
-from bench.results.compare import Key, outcomes_by_scene, read_trials_lines, without_crashed
+from bench.results.compare import Key, outcomes_by_scene, without_crashed
 from bench.errors import BenchError
-from bench.results.summary import read_json
+from bench.results.runs import CONFIG_FILE, format_rate, open_run, read_json, read_trials
 from bench.stats import wilson_interval
 
 BASELINE_FORMAT = "graspbench-baseline/1"
@@ -70,18 +70,14 @@ def read_outcomes(path: Path, allow_crashed: bool = False) -> Outcomes:
     crashed units is refused unless `allow_crashed` (their scenes are then left out)."""
     path = Path(path)
     if path.is_dir():
-        trials = path / "trials.jsonl"
-        if not trials.is_file():
-            raise BenchError(f"{path}: no trials.jsonl (not a `bench run` folder?)")
-        config_path = path / "config.json"
-        config = read_json(config_path) if config_path.is_file() else {}
-        return _outcomes_from_rows(read_trials_lines(trials), str(path), config, allow_crashed)
+        run = open_run(path)
+        return _outcomes_from_rows(run.trials, str(path), run.config, allow_crashed)
     if not path.is_file():
         raise BenchError(f"{path}: no such run folder or baseline file")
     if path.suffix == ".jsonl":
-        config_path = path.parent / "config.json"
+        config_path = path.parent / CONFIG_FILE
         config = read_json(config_path) if config_path.is_file() else {}
-        return _outcomes_from_rows(read_trials_lines(path), str(path), config, allow_crashed)
+        return _outcomes_from_rows(read_trials(path, keep_skipped=False), str(path), config, allow_crashed)
     doc = read_json(path)
     if doc.get("format") != BASELINE_FORMAT:
         raise BenchError(f"{path}: not a graspbench baseline (expected \"format\": \"{BASELINE_FORMAT}\"; "
@@ -161,8 +157,7 @@ def gate(run: Outcomes, base: Outcomes, alpha: float = DEFAULT_ALPHA) -> Verdict
 
 
 def _rate(k: int, n: int) -> str:
-    lo, hi = wilson_interval(k, n)
-    return f"{k}/{n} = {100 * k / n:.1f}% (95% CI {100 * lo:.1f}-{100 * hi:.1f}%)"
+    return format_rate(k, n, wilson_interval(k, n))
 
 
 def format_verdict(v: Verdict, run: Outcomes, base: Outcomes) -> str:

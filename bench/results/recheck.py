@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from bench.results.compare import read_trials_lines
+from bench.results.runs import TRIALS_FILE, read_trials
 
 ADDED_LATER = {"timings", "asset_hash", "replans", "nudge"}
 
@@ -27,10 +27,10 @@ def _close(a: object, b: object) -> bool:
 
 def recheck(fresh: Path, base: Path) -> tuple[int, int, int]:
     """(trials, same outcome, same record) of `fresh` against `base`."""
-    key = (lambda r: r["image"]) if "image" in (read_trials_lines(fresh / "trials.jsonl") or [{}])[0] else \
+    key = (lambda r: r["image"]) if "image" in (read_trials(fresh / TRIALS_FILE, keep_skipped=False) or [{}])[0] else \
         (lambda r: (r["object"], r["pose"]))
-    new = read_trials_lines(fresh / "trials.jsonl")
-    old = {key(r): r for r in read_trials_lines(base / "trials.jsonl")}
+    new = read_trials(fresh / TRIALS_FILE, keep_skipped=False)
+    old = {key(r): r for r in read_trials(base / TRIALS_FILE, keep_skipped=False)}
     same = sum(r.get("success") == old[key(r)].get("success") for r in new)
     exact = sum(all(_close(r.get(k), old[key(r)].get(k)) for k in (set(r) | set(old[key(r)])) - ADDED_LATER)
                 for r in new)
@@ -42,7 +42,7 @@ def main() -> None:
     ap.add_argument("fresh_root")
     ap.add_argument("--baselines", default="results/baselines")
     args = ap.parse_args()
-    for fresh in sorted(p for p in Path(args.fresh_root).iterdir() if (p / "trials.jsonl").is_file()):
+    for fresh in sorted(p for p in Path(args.fresh_root).iterdir() if (p / TRIALS_FILE).is_file()):
         n, same, exact = recheck(fresh, Path(args.baselines) / fresh.name)
         print(f"{fresh.name}: {n} trials, same outcome {same}, same record {exact}")
 

@@ -1,5 +1,6 @@
-"""Result files of `bench run` and `bench eval-rect`: trials.jsonl, summary.json (one schema,
-built here by summarize()), and per_object.md/.csv (formatted from the summary).
+"""What `bench run` and `bench eval-rect` conclude: summary.json (one schema, built here by
+summarize()) and per_object.md/.csv (formatted from the summary alone). The run folder's file
+names and its one reader are bench.results.runs.
 
 summary.json, SUMMARY_SCHEMA below: the header the command passes (what was run, its config,
 provenance from bench.provenance) plus what summarize() computes from the trials. Readers
@@ -10,28 +11,12 @@ from __future__ import annotations
 
 import csv
 import json
-import re
 from collections import Counter
 from pathlib import Path
 
-from bench.errors import BenchError
 from bench.provenance import objects_hash
+from bench.results.runs import PER_OBJECT_CSV, PER_OBJECT_MD, SUMMARY_FILE, format_rate, is_crashed
 from bench.stats import wilson_interval
-
-# A run folder's per-trial outputs (bench run writes them, bench report reads them).
-OBSERVATIONS_DIR = "observations"  # <stem>.jpg: what the policy saw
-VIDEOS_DIR = "videos"  # <stem>.mp4: with --video
-
-
-def file_safe(object_id: str) -> str:
-    """Ids may hold slashes (paths in a folder set): make them one file-name component."""
-    return re.sub(r"[^A-Za-z0-9._-]", "_", object_id.replace("/", "__"))
-
-
-def trial_stem(object_id: str, pose: int) -> str:
-    """The file name (without extension) of one trial's outputs."""
-    return f"{file_safe(object_id)}_{int(pose)}"
-
 
 # field -> (type, meaning). Required in every summary; commands add their own extra fields
 # (bench run: robot, poses, seed, unsettled_scenes, timing_means_s; eval-rect: split, agreement).
@@ -55,12 +40,6 @@ SUMMARY_SCHEMA: dict[str, tuple[type | tuple[type, ...], str]] = {
     "crashed_units": (list, "each crashed unit's object, pose (or image) and cause, as in the records file"),
 }
 
-CRASHED = "crashed"  # a unit's reason (bench run) or skipped value (bench dataset) when the harness failed it
-
-
-def is_crashed(record: dict) -> bool:
-    """A harness fault, not a result: a rerun of the same command retries it."""
-    return record.get("reason") == CRASHED or record.get("skipped") == CRASHED
 
 
 def check_summary(summary: dict, source: str = "summary") -> None:
@@ -71,29 +50,6 @@ def check_summary(summary: dict, source: str = "summary") -> None:
         if not isinstance(summary[key], kind) or (kind is int and isinstance(summary[key], bool)):
             raise ValueError(f"{source}: '{key}' should be {getattr(kind, '__name__', kind)}, "
                              f"got {type(summary[key]).__name__}")
-
-def read_json(path: Path) -> dict:
-    """A result file's JSON; BenchError naming the file when it is not JSON."""
-    try:
-        return json.loads(Path(path).read_text())
-    except json.JSONDecodeError:
-        raise BenchError(f"{path}: not valid JSON") from None
-
-
-def read_trials(path: Path) -> list[dict]:
-    if not path.is_file():
-        return []
-    rows = []
-    with path.open() as fh:
-        for line in fh:
-            line = line.strip()
-            if line:
-                try:
-                    rows.append(json.loads(line))
-                except json.JSONDecodeError:
-                    break  # a line cut by an interruption: everything before it is kept
-    return rows
-
 
 def summarize(trials: list[dict], header: dict) -> dict:
     """Counts over `trials`; crashed units are listed apart and counted in none of them
@@ -130,7 +86,7 @@ def write_tables(summary: dict, out: Path) -> str:
     """per_object.csv and per_object.md (the paper's k/3 table), formatted from the summary
     alone; returns the markdown."""
     reasons = {oid: po.get("failures", {}) for oid, po in summary["per_object"].items()}
-    with (out / "per_object.csv").open("w", newline="") as fh:
+    with (out / PER_OBJECT_CSV).open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["object", "successes", "trials", "rate", "failures"])
         for oid, po in summary["per_object"].items():
@@ -141,9 +97,7 @@ def write_tables(summary: dict, out: Path) -> str:
     for oid, po in summary["per_object"].items():
         fails = ", ".join(f"{r} {c}" for r, c in sorted(reasons.get(oid, {}).items()))
         lines.append(f"| {oid} | {po['successes']}/{po['trials']} | {fails} |")
-    lo, hi = summary["ci95"]
-    lines += ["", f"**Overall: {summary['successes']}/{summary['trials']} = {100 * summary['success_rate']:.1f}% "
-              f"(95% Wilson CI {100 * lo:.1f}-{100 * hi:.1f}%)**", ""]
+    lines += ["", f"**Overall: {format_rate(summary['successes'], summary['trials'], summary['ci95'])}**", ""]
     if summary.get("failures"):
         lines.append("Failures: " + ", ".join(f"{r} {c}" for r, c in summary["failures"].items()))
     if summary.get("crashed"):
@@ -154,11 +108,11 @@ def write_tables(summary: dict, out: Path) -> str:
     if summary.get("rejected"):
         lines.append("Rejected objects: " + ", ".join(f"{o} ({why})" for o, why in summary["rejected"].items()))
     md = "\n".join(lines) + "\n"
-    (out / "per_object.md").write_text(md)
+    (out / PER_OBJECT_MD).write_text(md)
     return md
 
 
 def write_summary(summary: dict, out: Path) -> None:
-    tmp = out / "summary.json.tmp"
+    tmp = out / f"{SUMMARY_FILE}.tmp"
     tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    tmp.replace(out / "summary.json")
+    tmp.replace(out / SUMMARY_FILE)

@@ -16,7 +16,8 @@ import statistics
 import json
 from pathlib import Path
 
-from bench.results.compare import compare_runs, read_trials_lines
+from bench.results.compare import compare_runs
+from bench.results.runs import SUMMARY_FILE, TRIALS_FILE, format_rate, read_json, read_trials
 from bench.errors import BenchError
 from bench.stats import wilson_interval
 
@@ -25,15 +26,14 @@ POLICIES = ("ddnet", "ddnet-no-orientation", "ddnet-no-centre", "ddnet-no-matchi
 
 
 def _summary(folder: Path) -> dict | None:
-    path = folder / "summary.json"
-    return json.loads(path.read_text()) if path.is_file() else None
+    path = folder / SUMMARY_FILE
+    return read_json(path) if path.is_file() else None
 
 
 def _rate(s: dict | None) -> str:
     if s is None:
         return "-"
-    lo, hi = wilson_interval(s["successes"], s["trials"])
-    return f"{s['successes']}/{s['trials']} = {100 * s['success_rate']:.1f}% ({100 * lo:.1f}-{100 * hi:.1f})"
+    return format_rate(s["successes"], s["trials"], wilson_interval(s["successes"], s["trials"]), label="")
 
 
 def _p(root: Path, a: str, b: str, run: str) -> str:
@@ -92,8 +92,7 @@ def pairs_table(root: Path) -> str:
 
 
 def _trials(folder: Path) -> list[dict]:
-    path = folder / "trials.jsonl"
-    return read_trials_lines(path) if path.is_file() else []
+    return read_trials(folder / TRIALS_FILE, keep_skipped=False)
 
 
 def _mean_replans(folder: Path) -> str:

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from bench.data.splits import make_splits
+from bench.data.splits import SPLITS_FILE, make_splits
+from bench.data.splits import read_splits as bench_read_splits
 from bench.data.jacquard import iter_jacquard
 from bench.errors import BenchError
 from bench.grasp import Rectangle
@@ -56,12 +57,8 @@ def read_candidates(path: Path) -> list[tuple[Rectangle, bool]]:
 
 def read_splits(data: Path, seed: int = 0) -> dict:
     """The data set's splits.json, or (a real Jacquard folder has none) a seeded object-wise split."""
-    path = data / "splits.json"
-    if path.is_file():
-        try:
-            return json.loads(path.read_text())
-        except json.JSONDecodeError:
-            raise BenchError(f"{path}: not valid JSON") from None
+    if (data / SPLITS_FILE).is_file():
+        return bench_read_splits(data)
     samples = [(s.object_id, f"{s.object_id}/{s.image_id}") for s in iter_jacquard(data)]
     return make_splits(samples, seed)
 
