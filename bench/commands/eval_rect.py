@@ -13,6 +13,8 @@ default camera intrinsics scaled to the image size, and no simulation is run.
 
 from __future__ import annotations
 
+from bench.results.runs import format_rate
+import argparse
 import json
 import sys
 from dataclasses import dataclass, field, replace
@@ -29,7 +31,7 @@ from bench.camera import JAW_M, metres_to_px, table_depth
 from bench.grasp import as_rectangle
 from bench.metrics.rect import rect_correct, rect_iou
 from bench.objects.sets import find_object, resolve_set
-from bench.policy import PolicyInput, call_policy, load_policy
+from bench.policy import PolicyInput, call_policy, load_policy, parse_policy_options
 from bench.provenance import git_commit, package_versions
 from bench.results.runs import TRIALS_FILE
 from bench.results.summary import summarize, write_summary, write_tables
@@ -167,3 +169,19 @@ def agreement(rows: list[dict]) -> dict:
     sim_k = sum(r["sim_success"] for r in sim_rows)
     return {**m, "simulated": n, "sim_success_rate": round(sim_k / n, 4) if n else None,
             "agreement": round((m["rect_correct_sim_success"] + m["rect_wrong_sim_fail"]) / n, 4) if n else None}
+
+
+def main(args: argparse.Namespace) -> int:
+    """`bench eval-rect`: the parsed arguments as a RectEvalConfig, evaluated, and the table printed."""
+    cfg = RectEvalConfig(policy=args.policy, policy_options=parse_policy_options(args.policy_opt), split=args.split, split_kind=args.split_kind,
+                         allow_mask=args.allow_mask, simulate=args.sim, robot=args.robot, units=args.units,
+                         friction=args.friction, physics=args.physics)
+    data = Path(args.data)
+    out = Path(args.out or f"results/rect_{args.policy.replace(':', '_').replace('.', '_')}_{data.name}_{args.split}")
+    summary = eval_rect(cfg, data, out)
+    print((out / "per_object.md").read_text())
+    print(f"rectangle metric: {format_rate(summary['successes'], summary['trials'], summary['ci95'])}")
+    if summary["agreement_with_simulation"]:
+        print("agreement with simulated trials:", json.dumps(summary["agreement_with_simulation"]))
+    print(f"results in {out}/")
+    return 0

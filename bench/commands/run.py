@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from bench.results.runs import format_rate
+from bench.commands.common import crash_exit, execution_config, scene_config
+import argparse
 import json
 import os
 import sys
@@ -20,9 +23,9 @@ from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, pr
 from bench.execution.backends import ask_parent
 from bench.grasp import Grasp
 from bench.objects.sets import ObjectSpec, resolve_set
-from bench.policy import Observation, PolicyInput, call_policy, call_policy_batch, load_policy
+from bench.policy import Observation, PolicyInput, call_policy, call_policy_batch, load_policy, parse_policy_options
 from bench.provenance import git_commit, package_versions
-from bench.results.runs import (OBSERVATIONS_DIR, TIMINGS_FILE, TIMINGS_SUMMARY_FILE, TRIALS_FILE, VIDEOS_DIR,
+from bench.results.runs import (OBSERVATIONS_DIR, PER_OBJECT_MD, TIMINGS_FILE, TIMINGS_SUMMARY_FILE, TRIALS_FILE, VIDEOS_DIR,
                                 read_trials, trial_stem)
 from bench.results.summary import summarize, write_summary, write_tables
 from bench.sim.scene import SceneConfig, UnsettledScene, scene_seed
@@ -336,3 +339,22 @@ def write_timings(out: Path, order: list, this_run: dict) -> None:
 def timing_means(trials: list[dict]) -> dict[str, float]:
     keys = sorted({k for t in trials for k in t.get("timings", {})})
     return {k: round(float(np.mean([t["timings"][k] for t in trials if k in t.get("timings", {})])), 5) for k in keys}
+
+
+def main(args: argparse.Namespace) -> int:
+    """`bench run`: the parsed arguments as a RunConfig, run, and the per-object table printed."""
+    base = RunConfig().trial
+    trial = replace(base, gripper=replace(base.gripper, jaw=args.jaw / 100), replan_hz=args.replan_hz,
+                    nudge=args.nudge)
+    cfg = RunConfig(policy=args.policy, policy_options=parse_policy_options(args.policy_opt), objects=args.objects,
+                    split=args.split or None, units=args.units, poses=args.poses, seed=args.seed,
+                    robot=args.robot, limit=args.limit, allow_mask=args.allow_mask,
+                    plan_time_limit_s=args.plan_time_limit, scene=scene_config(args), trial=trial)
+    out = Path(args.out or f"results/{args.policy.replace(':', '_').replace('.', '_')}_{args.objects.strip('/').replace('/', '_')}_{args.robot}")
+    summary = run_benchmark(cfg, out, save_observations=args.observations, video=args.video,
+                            execution=execution_config(args), shared_planner=args.shared_planner)
+    print((out / PER_OBJECT_MD).read_text())
+    print(f"{summary['policy']}: {format_rate(summary['successes'], summary['trials'], summary['ci95'])}  "
+          f"results in {out}/")
+    return crash_exit(summary["crashed"], summary["trials"] + summary["crashed"], "trials",
+                      f'the "crashed" lines of {out / TRIALS_FILE}')

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from bench.commands.common import scene_config
+import argparse
 from pathlib import Path
 
 from bench.objects.sets import find_object, resolve_set
@@ -24,3 +26,10 @@ def write_scene(set_name: str, object_id: str, seed: int, out: Path, units: str 
         "object": obj.summary(),
     }
     return write_observation(obs, out, f"{seed}_{file_safe(object_id)}", extra, xml=sim.scene_spec.to_xml())
+
+
+def main(args: argparse.Namespace) -> int:
+    paths = write_scene(args.objects, args.object, args.seed, Path(args.out), units=args.units, cfg=scene_config(args))
+    for p in paths:
+        print(p)
+    return 0

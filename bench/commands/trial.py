@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from bench.commands.common import scene_config
+import json
+import argparse
 from dataclasses import replace
 
 from pathlib import Path
@@ -49,3 +52,12 @@ def run_given_grasp(set_name: str, object_id: str, seed: int, line: str, robot: 
     return {"object": object_id, "objects": set_name, "units": units, "friction": scene_cfg.physics.friction,
             "scene_seed": seed, "robot": robot, "jaw_m": jaw_m,
             "grasp": line, "scene_settled": scene.settled, "object_pose": scene.pose_dict(), **result.to_dict()}
+
+
+def main(args: argparse.Namespace) -> int:
+    jaw = args.jaw / 100 if args.jaw else None
+    result = run_given_grasp(args.objects, args.object, args.seed, args.grasp, robot=args.robot, jaw_m=jaw,
+                             scene_cfg=scene_config(args), units=args.units,
+                             frames=Path(args.frames) if args.frames else None)
+    print(json.dumps(result, indent=2))
+    return 0

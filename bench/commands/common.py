@@ -1,0 +1,90 @@
+"""What the `bench` verbs share: argument groups (for bench.cli and the measurement scripts),
+the configs those arguments ask for, and the exit of a run with crashed units."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+# The exit status of a run that finished but had units the harness failed (2: a BenchError).
+EXIT_CRASHED = 3
+
+
+def scene_config(args: argparse.Namespace):
+    """The SceneConfig that --friction and --physics ask for (one place, for every verb)."""
+    from dataclasses import replace
+
+    from bench.sim.scene import PHYSICS_PROFILES, SceneConfig
+
+    physics = replace(PHYSICS_PROFILES[args.physics], friction=args.friction)
+    return SceneConfig(physics=physics)
+
+
+def execution_config(args: argparse.Namespace):
+    from bench.execution import ExecConfig
+
+    return ExecConfig(workers=args.workers, backend=args.backend, address=args.address,
+                      unit_time_limit_s=args.unit_time_limit)
+
+
+def crash_exit(crashed: int, units: int, what: str, causes: str) -> int:
+    """0, or EXIT_CRASHED with one line naming how many units crashed and where the causes are."""
+    if not crashed:
+        return 0
+    print(f"error: {crashed} of {units} {what} crashed (harness faults, left out of every count above); "
+          f"the causes are {causes}; run the same command again to retry them",
+          file=sys.stderr)
+    return EXIT_CRASHED
+
+
+def add_units(p: argparse.ArgumentParser) -> None:
+    from bench.objects.units import UNIT_CHOICES
+
+    p.add_argument("--units", default=None, choices=UNIT_CHOICES,
+                   help="a folder's units (m, cm, mm, in keep its size) or sizing profile (jacquard: longest side "
+                        "8-90 cm, the default for folders; graspable: 8-30 cm); default: the folder's graspbench.toml")
+
+
+def add_execution(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="worker processes (default: one per core); 0: in this process, unprotected. "
+                        "The files are the same for any number")
+    p.add_argument("--backend", default="local", choices=["local", "ray"],
+                   help="local processes, or Ray actors (pip install 'graspbench[ray]'; see README, Clusters)")
+    p.add_argument("--address", default=None, help="with --backend ray: a running Ray cluster (default: start one here)")
+    p.add_argument("--unit-time-limit", type=float, default=900.0, metavar="S",
+                   help="a worker with no result for this long (one trial, one image) is hung: it is replaced "
+                        "and the unit retried once, then recorded as crashed")
+
+
+def add_allow_crashed(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-crashed", action="store_true",
+                   help="accept runs with crashed units (harness faults), leaving their scenes out of both sides; "
+                        "without it such a run is refused")
+
+
+def add_policy_opt(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--policy-opt", action="append", default=[], metavar="KEY=VALUE",
+                   help="a policy option (repeatable), e.g. weights=PATH or centre_matching=false; recorded in summary.json")
+
+
+def add_physics_arguments(p: argparse.ArgumentParser) -> None:
+    """--units, --friction and --physics, for scripts (bench.measure.agreement) that simulate too."""
+    add_units(p)
+    add_physics(p)
+
+
+def add_physics(p: argparse.ArgumentParser, friction_default: float | None = 0.25) -> None:
+    p.add_argument("--friction", type=float, default=friction_default,
+                   help="sliding friction of every contact pair (default 0.25: pybullet's 0.5 x 0.5, as in Jacquard)")
+    p.add_argument("--physics", default="anti-slip", choices=["anti-slip", "mujoco-defaults"],
+                   help="contact solver settings: elliptic cones, impratio 10, noslip (default) or MuJoCo's defaults")
+
+
+def add_set_args(p: argparse.ArgumentParser, positional: bool = False) -> None:
+    if positional:
+        p.add_argument("set", nargs="?", default="ycb", help="set name (ycb, random, shapes) or a folder of meshes")
+    else:
+        p.add_argument("--objects", default="ycb", help="set name (ycb, random, shapes) or a folder of meshes")
+    add_units(p)

@@ -1,0 +1,24 @@
+"""`bench dataset`: a Jacquard-style data set labelled by simulated trials (bench.labelling)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from bench.commands.common import crash_exit, execution_config, scene_config
+
+
+def main(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from bench.labelling.generate import DatasetConfig, generate
+
+    base = DatasetConfig()
+    cfg = DatasetConfig(objects=args.objects, units=args.units, scenes_per_object=args.scenes_per_object,
+                        seed=args.seed, limit=args.limit, sampler=replace(base.sampler, candidates=args.candidates),
+                        scene=scene_config(args))
+    result = generate(cfg, Path(args.out), execution=execution_config(args))
+    print(json.dumps({k: v for k, v in result.items() if k not in ("config", "versions")}, indent=1))
+    return crash_exit(result["crashed"], result["images"] + result["crashed"], "images",
+                      f'the "crashed" lines of {Path(args.out) / "scenes.jsonl"}')

@@ -1,0 +1,41 @@
+"""`bench train POLICY`: train a learned policy's weights on a data set (policies.training)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from bench.errors import BenchError
+
+
+def main(args: argparse.Namespace) -> int:
+    import shutil
+
+    from bench.policy import TRAINERS, import_factory, parse_policy_options
+
+    if args.policy not in TRAINERS:
+        raise BenchError(f"no training task for '{args.policy}' (trainable: {', '.join(TRAINERS)})")
+    make_task = import_factory(args.policy, TRAINERS[args.policy])
+    try:
+        task = make_task(parse_policy_options(args.model_opt))
+    except ValueError as exc:
+        raise BenchError(f"bench train {args.policy}: {exc}") from None
+    from policies.training.loop import TrainConfig, train
+
+    cfg = TrainConfig(epochs=args.epochs, seed=args.seed, device=args.device, threads=args.threads,
+                      batch_size=args.batch_size, export=args.export)
+    out = Path(args.out or f"results/train/{args.policy}")
+    record = train(task, Path(args.data), out, cfg, resume=args.resume)
+    print(json.dumps({k: record[k] for k in ("epochs", "exported_epoch", "final_validation", "best_validation",
+                                             "wall_time_s")}, indent=1))
+    if args.install:
+        from bench.policy import resolve_policy
+
+        target = Path(import_factory(args.policy, resolve_policy(args.policy)[0]).shipped)
+        target.mkdir(parents=True, exist_ok=True)
+        for f in (out / "weights").iterdir():
+            shutil.copy2(f, target / f.name)
+        print(f"installed the weights into {target}/")
+    print(f"weights in {out / 'weights'}/ (checkpoint: {out / 'checkpoint.pt'})")
+    return 0
