@@ -11,6 +11,7 @@ from bench.policy import load_policy
 from bench.commands.run import run_one
 from bench.sim.scene import SceneConfig, make_scene
 from bench.sim.trial import TrialConfig, TrialEnv
+from bench.sim.trial.nudge import apply_nudge
 
 
 def _env(shapes, **trial):
@@ -46,7 +47,7 @@ def test_a_nudge_moves_the_object_before_the_approach(shapes) -> None:
     for kind in ("push", "turn"):
         env, scene = _env(shapes, nudge=kind)
         before_pos, before_quat = env.object_pos(), env.object_quat()
-        nudge = env._apply_nudge()
+        nudge = apply_nudge(env)
         moved = np.linalg.norm(env.object_pos()[:2] - before_pos[:2])
         turned = np.degrees(2 * np.arccos(min(1.0, abs(float(np.dot(env.object_quat(), before_quat))))))
         if kind == "push":

@@ -1,0 +1,53 @@
+"""The closed loop (TrialConfig.replan_hz > 0, GG-CNN's setting): a wrist camera behind the
+fingertips, and re-planning from it during the pre-grasp move and the approach."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from bench.camera import metres_to_px, table_depth
+from bench.grasp import to_world
+from bench.policy import Observation
+from bench.sim.observation import observe_from
+
+if TYPE_CHECKING:
+    from bench.sim.trial.env import TrialEnv
+
+
+def wrist_camera_pose(env: TrialEnv) -> np.ndarray:
+    """World-from-camera (OpenCV axes) of the wrist camera: `wrist_camera_offset` behind
+    the fingertips along the approach, image x along the opening axis."""
+    p, R = env.tcp()
+    T = np.eye(4)
+    T[:3, :3] = R  # gripper frame: x opening axis, z approach (= camera forward)
+    T[:3, 3] = p - R[:, 2] * env.cfg.wrist_camera_offset
+    return T
+
+
+def observe_wrist(env: TrialEnv) -> Observation:
+    return observe_from(env.model, env.data, env.scene_cfg, wrist_camera_pose(env), env.grip.robot_geoms,
+                        meta={"object_id": env.obj.spec.id, "camera": "wrist"})
+
+
+def replan_step(env: TrialEnv, tracking: bool) -> None:
+    """Closed loop: render the wrist camera, ask the policy, and take its first reachable
+    grasp as the new goal (while tracking, only one within replan_track of the current
+    goal). A policy that fails here leaves the goal as it was."""
+    wrist = observe_wrist(env)
+    plan = env._replan(wrist)
+    if plan.error:  # the policy raised: the last plan stands
+        return
+    grasps = plan.grasps
+    if tracking:
+        jaw_px = metres_to_px(env.cfg.gripper.jaw, wrist.K, table_depth(wrist.depth))
+        grasps = [gr for gr in grasps if np.linalg.norm(
+            to_world(gr, wrist.depth, wrist.K, wrist.cam_pose, jaw_px=jaw_px, cfg=env.cfg.world).position
+            - env._goal.wg.position) <= env.cfg.replan_track]
+    found = env.reachable(grasps, wrist, env.target)
+    if found is not None:
+        env._goal = found[2]
+        env._replans += 1
+        g = env.cfg.gripper
+        env.drive.lock(env.data, min(g.max_opening, env._goal.wg.opening + g.opening_margin) / 2)
