@@ -14,13 +14,14 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from scipy.stats import binom, norm
+from scipy.stats import binom, binomtest, norm
 
 _EPS = 1e-12  # float slack when checking that the 2x2 cell probabilities are valid
 
 
-def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval of k successes in n trials (default 95%); (0, 1) when n == 0.
+def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of k successes in n trials (scipy's binomtest(k, n).proportion_ci,
+    method "wilson"); (0, 1) when n == 0.
 
     Unlike p +- z*sqrt(p(1-p)/n) it stays inside [0, 1] and is not empty at 0% or 100%.
     """
@@ -28,12 +29,8 @@ def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
         raise ValueError(f"need 0 <= k <= n, got {k}/{n}")
     if n == 0:
         return 0.0, 1.0
-    p = k / n
-    z2 = z * z
-    denom = 1.0 + z2 / n
-    centre = (p + z2 / (2 * n)) / denom
-    half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4.0 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    ci = binomtest(k, n).proportion_ci(confidence_level=confidence, method="wilson")
+    return float(ci.low), float(ci.high)
 
 
 def mcnemar_exact(b: int, c: int) -> float:

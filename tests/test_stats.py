@@ -42,12 +42,15 @@ def test_mcnemar_rejects_negative():
 
 
 def test_wilson_by_hand():
-    # 8/10: centre (0.8 + 1.9208/10) / 1.38416, half 1.96 sqrt(0.016 + 0.009604) / 1.38416
+    z = 1.959963984540054  # the 97.5% normal quantile (scipy's interval uses it exactly)
+    # 8/10: centre (p + z^2 / 2n) / (1 + z^2 / n), half z sqrt(p(1-p)/n + z^2 / 4n^2) / (1 + z^2 / n)
+    denom = 1 + z * z / 10
+    centre, half = (0.8 + z * z / 20) / denom, z * (0.016 + z * z / 400) ** 0.5 / denom
     lo, hi = wilson_interval(8, 10)
-    assert lo == pytest.approx(0.490162, abs=1e-5)
-    assert hi == pytest.approx(0.943318, abs=1e-5)
+    assert lo == pytest.approx(centre - half, rel=1e-9) and lo == pytest.approx(0.490162, abs=1e-4)
+    assert hi == pytest.approx(centre + half, rel=1e-9) and hi == pytest.approx(0.943318, abs=1e-4)
     lo, hi = wilson_interval(0, 10)  # at 0%: (0, z^2 / (n + z^2))
-    assert lo == 0.0 and hi == pytest.approx(3.8416 / 13.8416, rel=1e-9)
+    assert lo == 0.0 and hi == pytest.approx(z * z / (10 + z * z), rel=1e-9)
     assert wilson_interval(0, 0) == (0.0, 1.0)
 
 
