@@ -12,7 +12,7 @@ OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 DATA ?= data/random400
 EPOCHS ?= 40
 
-.PHONY: setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-dataset sensitivity data train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean
+.PHONY: setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-dataset sensitivity data train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -134,6 +134,11 @@ gate: setup
 	status=0; for p in $(SHIPPED); do rm -rf results/ci/$$p; \
 	  $(BIN)/bench run --policy $$p $(CI_RUN) --out results/ci/$$p > /dev/null || exit 2; \
 	  $(BIN)/bench gate results/ci/$$p --baseline $(B)/ci/$$p.json || status=1; done; exit $$status
+
+# The UR5's IK against dm_control's on 500 targets of a YCB run (README, Dependencies): results/baselines/perf/ik.json
+perf-ik: setup
+	$(BIN)/pip install --quiet -e '.[ik]'
+	$(BIN)/python -m bench.measure.ik --out $(B)/perf/ik.json
 
 perf-dataset: setup
 	$(BIN)/python -m bench.measure.throughput

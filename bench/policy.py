@@ -107,6 +107,10 @@ POLICIES: dict[str, str | tuple[str, dict[str, str]]] = {
 }
 
 
+# `bench train`: the training loop every TRAINERS task runs (TrainConfig and train), by import
+# path like the policies, so that the harness never imports its plug-ins until asked.
+TRAIN_LOOP = "policies.training.loop"
+
 # `bench train POLICY`: a function from --model-opt options to the policy's training task.
 TRAINERS: dict[str, str] = {
     "ddnet": "policies.ddnet.train:make_task",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 from pathlib import Path
 
@@ -12,7 +13,7 @@ from bench.errors import BenchError
 def main(args: argparse.Namespace) -> int:
     import shutil
 
-    from bench.policy import TRAINERS, import_factory, parse_policy_options
+    from bench.policy import TRAIN_LOOP, TRAINERS, import_factory, parse_policy_options
 
     if args.policy not in TRAINERS:
         raise BenchError(f"no training task for '{args.policy}' (trainable: {', '.join(TRAINERS)})")
@@ -21,12 +22,11 @@ def main(args: argparse.Namespace) -> int:
         task = make_task(parse_policy_options(args.model_opt))
     except ValueError as exc:
         raise BenchError(f"bench train {args.policy}: {exc}") from None
-    from policies.training.loop import TrainConfig, train
-
-    cfg = TrainConfig(epochs=args.epochs, seed=args.seed, device=args.device, threads=args.threads,
+    loop = importlib.import_module(TRAIN_LOOP)
+    cfg = loop.TrainConfig(epochs=args.epochs, seed=args.seed, device=args.device, threads=args.threads,
                       batch_size=args.batch_size, export=args.export)
     out = Path(args.out or f"results/train/{args.policy}")
-    record = train(task, Path(args.data), out, cfg, resume=args.resume)
+    record = loop.train(task, Path(args.data), out, cfg, resume=args.resume)
     print(json.dumps({k: record[k] for k in ("epochs", "exported_epoch", "final_validation", "best_validation",
                                              "wall_time_s")}, indent=1))
     if args.install:

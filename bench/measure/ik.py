@@ -29,10 +29,10 @@ import mujoco
 import numpy as np
 
 from bench.grasp import WorldGrasp
-from bench.objects.asset import build_object
 from bench.objects.sets import resolve_set
 from bench.sim.robot.ur5 import HOME, JOINTS
 from bench.sim.scene import SceneConfig
+from bench.sim.object_sim import ObjectSim
 from bench.sim.trial import TrialConfig, TrialEnv
 
 TOL_POS, TOL_ROT = 1e-3, 1e-2
@@ -173,7 +173,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--dm-rot-weight", type=float, default=TOL_POS / TOL_ROT)
     ap.add_argument("--out", help="write the results as JSON here")
     args = ap.parse_args(argv)
-    env = TrialEnv(build_object(resolve_set("shapes")[0]), SceneConfig(), TrialConfig(robot="ur5"))
+    env = ObjectSim.open(resolve_set("shapes")[0], SceneConfig(), TrialConfig(robot="ur5")).env()
     targets = make_targets(env, load_grasps(args.trials, (args.targets + 1) // 2))[:args.targets]
     qadr = np.array([env.model.jnt_qposadr[mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in JOINTS])
     solvers: list[tuple[str, Solver]] = [("UR5.solve (LM, 200 it)", lambda p, R, s: env.robot.solve(env.model, p, R, s))]

@@ -3,20 +3,16 @@ fingertips, and re-planning from it during the pre-grasp move and the approach."
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from bench.camera import metres_to_px, table_depth
 from bench.grasp import to_world
 from bench.policy import Observation
 from bench.sim.observation import observe_from
-
-if TYPE_CHECKING:
-    from bench.sim.trial.env import TrialEnv
+from bench.sim.trial.state import TrialState
 
 
-def wrist_camera_pose(env: TrialEnv) -> np.ndarray:
+def wrist_camera_pose(env: TrialState) -> np.ndarray:
     """World-from-camera (OpenCV axes) of the wrist camera: `wrist_camera_offset` behind
     the fingertips along the approach, image x along the opening axis."""
     p, R = env.tcp()
@@ -26,12 +22,12 @@ def wrist_camera_pose(env: TrialEnv) -> np.ndarray:
     return T
 
 
-def observe_wrist(env: TrialEnv) -> Observation:
+def observe_wrist(env: TrialState) -> Observation:
     return observe_from(env.model, env.data, env.scene_cfg, wrist_camera_pose(env), env.grip.robot_geoms,
                         meta={"object_id": env.obj.spec.id, "camera": "wrist"})
 
 
-def replan_step(env: TrialEnv, tracking: bool) -> None:
+def replan_step(env: TrialState, tracking: bool) -> None:
     """Closed loop: render the wrist camera, ask the policy, and take its first reachable
     grasp as the new goal (while tracking, only one within replan_track of the current
     goal). A policy that fails here leaves the goal as it was."""

@@ -3,15 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING
-
 from bench.sim.trial.config import TrialFailure
-
-if TYPE_CHECKING:
-    from bench.sim.trial.env import TrialEnv
+from bench.sim.trial.state import TrialState
 
 
-def holding_watch(env: TrialEnv, reason: str, allow_table_until_clear: bool, z0: float = 0.0) -> Callable[[float], None]:
+def holding_watch(env: TrialState, reason: str, allow_table_until_clear: bool, z0: float = 0.0) -> Callable[[float], None]:
     """A per-step check that the object is held: both fingers touch it (a contact may be
     re-detected within `contact_grace_steps`), and, once it has risen `clear_height`
     above where it lay (z0), it touches nothing but the gripper."""

@@ -3,18 +3,14 @@ open-loop plan goes stale."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import mujoco
 import numpy as np
 
 from bench.sim.trial.config import NUDGES
-
-if TYPE_CHECKING:
-    from bench.sim.trial.env import TrialEnv
+from bench.sim.trial.state import TrialState
 
 
-def apply_nudge(env: TrialEnv) -> dict | None:
+def apply_nudge(env: TrialState) -> dict | None:
     """The seeded push or turn of TrialConfig.nudge, applied to the scene and to its
     robot-free copy alike (so a collision is still judged on what the robot did)."""
     kind = env.cfg.nudge

@@ -4,20 +4,16 @@ fails there."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import mujoco
 import numpy as np
 
 from bench.sim.trial.closed_loop import replan_step
 from bench.sim.trial.config import TrialFailure
 from bench.sim.trial.holding import holding_watch
-
-if TYPE_CHECKING:
-    from bench.sim.trial.env import TrialEnv
+from bench.sim.trial.state import TrialState
 
 
-def run_phases(env: TrialEnv, drop: np.ndarray) -> None:
+def run_phases(env: TrialState, drop: np.ndarray) -> None:
     """Run the goal env._goal through every phase (the move and the release only without
     stop_after_lift), recording each phase's seconds in env._timings; raises TrialFailure."""
     cfg, g = env.cfg, env.cfg.gripper

@@ -1,0 +1,263 @@
+"""TrialState: one object with one robot and gripper in a compiled model, and what the phases
+of a trial ask of it: reset, contacts and forces, motion along IK waypoints, the robot-free
+copy of the scene. TrialEnv (bench.sim.trial.env) adds the trial itself."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict
+
+import mujoco
+import numpy as np
+
+from bench.camera import metres_to_px, table_depth
+from bench.grasp import Grasp, to_world
+from bench.objects.asset import SimObject
+from bench.policy import Observation
+from bench.provenance import object_hash
+from bench.sim.model_cache import compile_cached
+from bench.sim.observation import observe, place_object
+from bench.sim.robot import make_robot
+from bench.sim.robot.base import Robot
+from bench.sim.robot.gripper import FingerDrive, GripperHandles
+from bench.sim.scene import (Scene, SceneConfig, add_object, apply_contact_settings, base_spec, build_scene_model,
+                             object_geom_ids, object_qpos_adr, warnings_raised)
+from bench.sim.trial.config import Goal, TrialConfig, TrialFailure
+
+_array_min = np.minimum.reduce  # ndarray.min without its Python wrapper (a call every step)
+
+
+class TrialState:
+    """One object with one robot and gripper; the compiled model is reused across poses."""
+
+    def __init__(self, obj: SimObject, scene_cfg: SceneConfig, trial_cfg: TrialConfig,
+                 alone_model: mujoco.MjModel | None = None) -> None:
+        """`alone_model`: build_scene_model(obj, scene_cfg)'s model, when the caller has it
+        (one compile less per object)."""
+        self.obj, self.scene_cfg, self.cfg = obj, scene_cfg, trial_cfg
+        spec = base_spec(scene_cfg)
+        add_object(spec, obj, scene_cfg.physics)
+        self.robot: Robot = make_robot(trial_cfg.robot)
+        self.robot.build(spec, trial_cfg.gripper)
+        apply_contact_settings(spec, scene_cfg.physics)
+        self.spec = spec
+        self.model = compile_cached(spec, ["trial", object_hash(obj), obj.spec.id, asdict(scene_cfg),
+                                           asdict(trial_cfg)])
+        self.data = mujoco.MjData(self.model)
+        self.robot.bind(self.model)
+        self.grip = GripperHandles.from_model(self.model)
+        self.drive = FingerDrive(self.model, self.grip, trial_cfg.gripper)
+        self.obj_geoms = set(int(g) for g in object_geom_ids(self.model))
+        self.table_geom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "table")
+        ng = self.model.ngeom
+        is_obj = np.zeros(ng, bool)
+        is_obj[list(self.obj_geoms)] = True
+        self._is_robot = np.zeros(ng, bool)
+        self._is_robot[self.grip.robot_geoms] = True
+        is_arm = self._is_robot.copy()  # robot geoms that are not the gripper's
+        is_arm[[*self.grip.finger_geoms, self.grip.palm_geom]] = False
+        # What touching each geom means, for contacts(): 1 left finger, 2 right, 4 table, 8 arm.
+        bits = np.where(is_arm, 8, 0).astype(np.int64)
+        bits[self.grip.finger_geoms[0]] |= 1
+        bits[self.grip.finger_geoms[1]] |= 2
+        bits[self.table_geom] |= 4
+        self._is_obj_list = is_obj.tolist()  # per-step loops index lists (faster than arrays)
+        self._is_robot_list = self._is_robot.tolist()
+        self._contact_bits_list = bits.tolist()
+        self.obj_adr = object_qpos_adr(self.model)
+        self.obj_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "object")
+        self._hull_points = np.concatenate(obj.hulls)
+        # The same scene without the robot: what the object does on its own, so that a
+        # collision is judged on what the robot did.
+        self._alone_model = alone_model if alone_model is not None else build_scene_model(obj, scene_cfg)[1]
+        self._alone = mujoco.MjData(self._alone_model)
+        self._alone_body = mujoco.mj_name2id(self._alone_model, mujoco.mjtObj.mjOBJ_BODY, "object")
+        self._alone_adr = object_qpos_adr(self._alone_model)
+        self.target = np.zeros(0)
+        self.scene: Scene | None = None
+        self.sim_time = 0.0
+        self._phase_name = ""
+        self._phase_t0 = 0.0
+        self._max_pen = 0.0
+        self._on_phase: Callable[[str], None] | None = None
+        # Called after every physics step with the env (a video recorder); None: nothing.
+        self.on_step: Callable[["TrialState"], None] | None = None
+
+    # --- state -------------------------------------------------------------------------
+    def reset(self, scene: Scene) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        self.target = self.robot.home(self.model, self.data)
+        self.drive.release(self.data)
+        self.data.ctrl[self.grip.actuator] = 0.0
+        self.data.qpos[list(self.grip.finger_qpos)] = self.cfg.gripper.max_opening / 2
+        place_object(self.model, self.data, scene)
+        mujoco.mj_resetData(self._alone_model, self._alone)
+        place_object(self._alone_model, self._alone, scene)
+        self.scene = scene
+        self.sim_time = 0.0
+        self._max_pen = 0.0
+
+    def observe(self) -> Observation:
+        return observe(self.model, self.data, self.scene_cfg,
+                       meta={"object_id": self.obj.spec.id, "seed": self.scene.seed if self.scene else None})
+
+    def object_pos(self) -> np.ndarray:
+        return self.data.xipos[self.obj_body].copy()
+
+    def object_quat(self) -> np.ndarray:
+        return self.data.qpos[self.obj_adr + 3:self.obj_adr + 7].copy()
+
+    def object_lowest_z(self) -> float:
+        R = self.data.xmat[self.obj_body].reshape(3, 3)
+        return float((self._hull_points @ R.T)[:, 2].min() + self.data.xpos[self.obj_body][2])
+
+    def tcp(self) -> tuple[np.ndarray, np.ndarray]:
+        s = self.grip.tcp_site
+        return self.data.site_xpos[s].copy(), self.data.site_xmat[s].reshape(3, 3).copy()
+
+    def contacts(self) -> tuple[bool, bool, bool, bool]:
+        """(left finger-object, right finger-object, object-table, object-arm) contacts now."""
+        n = self.data.ncon
+        if n == 0:
+            return False, False, False, False
+        # A plain loop over the few contacts: every step of the lift and the move runs this,
+        # and numpy's per-call cost is several times the loop's here.
+        is_obj, bits_of = self._is_obj_list, self._contact_bits_list
+        bits = 0
+        for a, b in self.data.contact.geom[:n].tolist():
+            if is_obj[a] != is_obj[b]:
+                bits |= bits_of[b] if is_obj[a] else bits_of[a]
+        return bool(bits & 1), bool(bits & 2), bool(bits & 4), bool(bits & 8)
+
+    def robot_contact_force(self) -> tuple[float, int]:
+        """Total normal force of the contacts between the robot and the world (object,
+        table), and the robot geom that carries most of it."""
+        n = self.data.ncon
+        if n == 0:
+            return 0.0, -1
+        g = self.data.contact.geom[:n]
+        rob = self._is_robot[g]
+        mixed = rob[:, 0] ^ rob[:, 1]
+        if not mixed.any():
+            return 0.0, -1
+        adr = self.data.contact.efc_address[:n][mixed]
+        forces = np.where(adr >= 0, self.data.efc_force[np.maximum(adr, 0)], 0.0)  # elliptic: row 0 is normal
+        robot_geom = np.where(rob[mixed, 0], g[mixed, 0], g[mixed, 1])
+        return float(forces.sum()), int(robot_geom[int(np.argmax(forces))])
+
+    def robot_object_depth(self) -> tuple[float, int]:
+        """The deepest robot-object contact now (the first, if several are as deep), and the
+        robot geom in it."""
+        n = self.data.ncon
+        if n == 0:
+            return 0.0, -1
+        is_obj, is_robot = self._is_obj_list, self._is_robot_list
+        deepest, geom, dist = 0.0, -1, None
+        for i, (a, b) in enumerate(self.data.contact.geom[:n].tolist()):
+            if (is_obj[a] and is_robot[b]) or (is_obj[b] and is_robot[a]):
+                if dist is None:
+                    dist = self.data.contact.dist[:n].tolist()
+                elif dist[i] >= deepest:
+                    continue
+                deepest, geom = dist[i], (a if is_robot[a] else b)
+        return (-float(deepest), int(geom)) if dist is not None else (0.0, -1)
+
+    def _geom_name(self, g: int) -> str:
+        return mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}"
+
+    def _check_sim(self) -> None:
+        warns = warnings_raised(self.data)
+        if warns or not np.isfinite(self.data.qpos).all():
+            raise TrialFailure("sim_error", ", ".join(warns) or "non-finite state")
+
+    def _check_penetration(self) -> None:
+        n = self.data.ncon
+        if n == 0:
+            return
+        dist = self.data.contact.dist[:n]
+        pen = -float(_array_min(dist))
+        if pen > self._max_pen:
+            self._max_pen = pen
+            if pen > self.cfg.max_penetration:
+                a, b = self.data.contact.geom[int(dist.argmin())]
+                raise TrialFailure("sim_error", f"penetration {pen * 1000:.1f} mm between {self._geom_name(int(a))} "
+                                            f"and {self._geom_name(int(b))} in {self._phase_name}")
+
+    # --- motion ------------------------------------------------------------------------
+    def _run(self, targets: list[np.ndarray], duration: float,
+             watch: Callable[[float], None] | None = None) -> None:
+        """Follow arm targets (already IK-solved waypoints) over `duration`; `watch(t)` runs
+        after every step and may end the trial."""
+        dt = self.model.opt.timestep
+        steps = max(1, int(round(duration / dt)))
+        path = np.array([self.target.copy()] + list(targets))
+        # Every step's target at once (the same float operations as step by step):
+        # smoothstep along the waypoints, the last 15% holding the goal.
+        s = np.minimum(1.0, np.arange(1, steps + 1) / (0.85 * steps))
+        s = s * s * (3 - 2 * s)
+        x = s * (len(path) - 1)
+        i = np.minimum(x.astype(np.int64), len(path) - 2)
+        goals = path[i] + (x - i)[:, None] * (path[i + 1] - path[i])
+        model, data, drive = self.model, self.data, self.drive
+        apply, check, step = self.robot.apply, self._check_penetration, mujoco.mj_step
+        for goal in goals:
+            apply(data, goal)
+            step(model, data)
+            if drive.closing:
+                drive.step(data)
+            self.sim_time += dt
+            check()
+            if self.on_step is not None:
+                self.on_step(self)
+            if watch is not None:
+                watch(self.sim_time - self._phase_t0)
+        self.target = path[-1].copy()
+        self._check_sim()
+
+    def _plan_line(self, start: np.ndarray, end: np.ndarray, R: np.ndarray) -> list[np.ndarray]:
+        """IK waypoints along a straight TCP line; raises unreachable."""
+        n = max(1, int(np.ceil(np.linalg.norm(end - start) / self.cfg.waypoint_spacing)))
+        out, seed = [], self.target
+        for k in range(1, n + 1):
+            q = self.robot.solve(self.model, start + (end - start) * k / n, R, seed)
+            if q is None:
+                raise TrialFailure("unreachable", f"no IK solution near {np.round(start + (end - start) * k / n, 3).tolist()}")
+            out.append(q)
+            seed = q
+        return out
+
+    def _alone_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The object's pose in the robot-free copy of the scene after the same time."""
+        steps = int(round((self.sim_time - self._alone.time) / self._alone_model.opt.timestep))
+        if steps > 0:
+            mujoco.mj_step(self._alone_model, self._alone, nstep=steps)
+        adr = self._alone_adr
+        return self._alone.xipos[self._alone_body].copy(), self._alone.qpos[adr + 3:adr + 7].copy()
+
+    # --- the trial ---------------------------------------------------------------------
+
+
+    def reachable(self, grasps: list[Grasp], obs: Observation, start: np.ndarray) -> tuple[int, Grasp, Goal] | None:
+        """The first grasp whose pre-grasp and grasp poses have IK solutions."""
+        cfg = self.cfg
+        jaw_px = metres_to_px(cfg.gripper.jaw, obs.K, table_depth(obs.depth))
+        for index, grasp in enumerate(grasps):
+            wg = to_world(grasp, obs.depth, obs.K, obs.cam_pose, jaw_px=jaw_px, cfg=cfg.world)
+            R = wg.rotation()
+            pre = wg.position - wg.approach * cfg.pregrasp_distance
+            q_pre = self.robot.solve(self.model, pre, R, start)
+            q_grasp = self.robot.solve(self.model, wg.position, R, q_pre) if q_pre is not None else None
+            if q_grasp is not None:
+                return index, grasp, Goal(wg, R, pre, q_pre)
+        return None
+
+    def _phase(self, name: str, fn) -> None:
+        t = time.perf_counter()
+        self._phase_name, self._phase_t0 = name, self.sim_time
+        try:
+            fn()
+        finally:
+            self._timings[name] = round(time.perf_counter() - t, 5)
+            if self._on_phase is not None:
+                self._on_phase(name)
