@@ -9,8 +9,7 @@ import importlib
 import sys
 from collections.abc import Callable
 
-from bench.commands.common import (add_allow_crashed, add_execution, add_physics, add_policy_opt, add_set_args,
-                                   add_units)
+from bench.commands.common import add_allow_crashed, add_execution, add_physics, add_policy_opt, add_set_args, add_units
 from bench.errors import BenchError
 from bench.sim.robot import ROBOTS
 

@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from bench.camera import JAW_M
 from bench.grasp import Rectangle
 from bench.policy import PolicyInput
-from bench.camera import JAW_M
 from policies.common import GRIPPER_MAX_OPENING_M, extent_along, metres_to_px, object_mask
-
-
 
 
 class RandomAntipodal:

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-
 import mujoco
 import numpy as np
 
 from bench.camera import world_to_pixel
-from bench.policy import load_policy
 from bench.commands.run import run_one
+from bench.policy import load_policy
 from bench.sim.scene import SceneConfig, make_scene
 from bench.sim.trial import TrialConfig, TrialEnv
 from bench.sim.trial.nudge import apply_nudge

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import pytest
 
-from bench.labelling.generate import DatasetConfig, generate
-from bench.measure.replay import replay
-from bench.data.splits import make_splits
-from bench.data.jacquard import iter_jacquard, read_grasps_txt
 from bench.commands.eval_rect import RectEvalConfig, eval_rect
 from bench.commands.trial import run_given_grasp
+from bench.data.jacquard import iter_jacquard, read_grasps_txt
+from bench.data.splits import make_splits
+from bench.labelling.generate import DatasetConfig, generate
+from bench.measure.replay import replay
 
 SMALL = DatasetConfig(objects="shapes", scenes_per_object=2, limit=3,
                       sampler=replace(DatasetConfig().sampler, candidates=16))

@@ -72,8 +72,8 @@ def test_shipped_scorer_ranks_held_out_positives_above_negatives(tmp_path) -> No
 
     import torch
 
-    from bench.labelling.generate import DatasetConfig, generate
     from bench.data.jacquard import iter_jacquard
+    from bench.labelling.generate import DatasetConfig, generate
     from policies.dexnet.model import GQCNN, GQConfig
     from policies.dexnet.policy import DexNet
     from policies.dexnet.train import DexNetTask

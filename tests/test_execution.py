@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute
 from bench.commands.run import RunConfig, run_benchmark
+from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute
 
 RESULT_FILES = ("trials.jsonl", "summary.json", "per_object.md", "per_object.csv", "config.json")
 SMALL = RunConfig(policy="centroid", objects="shapes", poses=2, limit=3, robot="floating")

@@ -7,16 +7,14 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 import pytest
-
-from bench.sim.robot import ROBOTS
 import trimesh
-
-from bench.grasp import Rectangle
-from bench.sim.scene import SceneConfig, UnsettledScene, make_scene
-from bench.commands.trial import run_given_grasp
-from bench.sim.trial import TrialConfig, TrialEnv, choose_drop_point
 from trial_helpers import horizontal_axes, line_across
 
+from bench.commands.trial import run_given_grasp
+from bench.grasp import Rectangle
+from bench.sim.robot import ROBOTS
+from bench.sim.scene import SceneConfig, UnsettledScene, make_scene
+from bench.sim.trial import TrialConfig, TrialEnv, choose_drop_point
 
 
 def _box(shapes, seed=0):

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
+from bench.commands.run import RunConfig, run_benchmark
 from bench.errors import BenchError
 from bench.results.gate import Outcomes, gate, read_outcomes, write_baseline
-from bench.commands.run import RunConfig, run_benchmark
 
 
 def _outcomes(flags: list[bool], seed0: int = 0, config: dict | None = None) -> Outcomes:

@@ -5,10 +5,10 @@ import sys
 import pytest
 import trimesh
 
-from bench.policy import load_policy
-from bench.errors import BenchError
-from bench.results.summary import check_summary
 from bench.commands.run import RunConfig, run_benchmark
+from bench.errors import BenchError
+from bench.policy import load_policy
+from bench.results.summary import check_summary
 
 
 def _strip_timings(path):

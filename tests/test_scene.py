@@ -73,9 +73,7 @@ def test_the_robot_is_out_of_view_when_observing(shapes):
 def test_every_ycb_object_settles_without_warnings():
     from bench.objects.asset import build_object
     from bench.objects.sets import resolve_set
-    from bench.sim.scene import warnings_raised
-
-    from bench.sim.scene import UnsettledScene
+    from bench.sim.scene import UnsettledScene, warnings_raised
 
     cfg = SceneConfig()
     unsettled = 0

@@ -8,10 +8,9 @@ import math
 import pytest
 from scipy.stats import binom, binomtest
 
-from bench.results.compare import compare_runs, format_compare
 from bench.errors import BenchError
-from bench.stats import (main, mcnemar_exact, mcnemar_power, pairs_needed, two_proportion_pairs_needed,
-                         wilson_interval)
+from bench.results.compare import compare_runs, format_compare
+from bench.stats import main, mcnemar_exact, mcnemar_power, pairs_needed, two_proportion_pairs_needed, wilson_interval
 
 # --- McNemar p-values ---------------------------------------------------------------
 

@@ -3,15 +3,13 @@
 from dataclasses import replace
 
 import pytest
-
-from bench.sim.robot import ROBOTS
-
-from bench.grasp import Rectangle
-from bench.sim.scene import SceneConfig, make_scene
-from bench.commands.trial import run_given_grasp
-from bench.sim.trial import FAILURE_REASONS, TrialConfig, TrialEnv
 from trial_helpers import horizontal_axes, line_across
 
+from bench.commands.trial import run_given_grasp
+from bench.grasp import Rectangle
+from bench.sim.robot import ROBOTS
+from bench.sim.scene import SceneConfig, make_scene
+from bench.sim.trial import FAILURE_REASONS, TrialConfig, TrialEnv
 
 
 def _box_scene(shapes, seed=0):
@@ -147,8 +145,8 @@ def test_policy_error_is_recorded_not_raised(shapes, box_env):
 
 def test_no_success_without_the_object_leaving_the_table(shapes):
     """Across many random grasps, every success lifted the object clear of the table."""
-    from policies.baselines import RandomAntipodal
     from bench.commands.run import run_one
+    from policies.baselines import RandomAntipodal
 
     box = shapes["cylinder_r3_h12"]
     env = TrialEnv(box, SceneConfig(), TrialConfig(robot="floating"))

@@ -13,7 +13,6 @@ default camera intrinsics scaled to the image size, and no simulation is run.
 
 from __future__ import annotations
 
-from bench.results.runs import format_rate
 import argparse
 import json
 import sys
@@ -23,17 +22,17 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from bench.camera import JAW_M, metres_to_px, table_depth
+from bench.data.jacquard import iter_jacquard, read_depth, read_grasps_txt, read_mask, read_rgb
 from bench.data.scenes import image_records, is_generated
 from bench.data.splits import SPLITS_FILE, read_splits, split_members
-from bench.data.jacquard import iter_jacquard, read_depth, read_grasps_txt, read_mask, read_rgb
 from bench.errors import BenchError
-from bench.camera import JAW_M, metres_to_px, table_depth
 from bench.grasp import as_rectangle
 from bench.metrics.rect import rect_correct, rect_iou
 from bench.objects.sets import find_object, resolve_set
 from bench.policy import PolicyInput, call_policy, load_policy, parse_policy_options
 from bench.provenance import git_commit, package_versions
-from bench.results.runs import TRIALS_FILE
+from bench.results.runs import TRIALS_FILE, format_rate
 from bench.results.summary import summarize, write_summary, write_tables
 from bench.sim.object_sim import ObjectSim
 from bench.sim.robot.gripper import nearest_jaw_size

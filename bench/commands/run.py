@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from bench.results.runs import format_rate
-from bench.commands.common import crash_exit, execution_config, scene_config
 import argparse
 import json
 import os
@@ -17,6 +15,7 @@ import cv2
 import numpy as np
 
 from bench.cache import write_atomic
+from bench.commands.common import crash_exit, execution_config, scene_config
 from bench.data.splits import SPLITS_FILE, read_splits, split_members
 from bench.errors import BenchError
 from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
@@ -25,11 +24,20 @@ from bench.grasp import Grasp
 from bench.objects.sets import ObjectSpec, resolve_set
 from bench.policy import Observation, PolicyInput, call_policy, call_policy_batch, load_policy, parse_policy_options
 from bench.provenance import git_commit, package_versions
-from bench.results.runs import (OBSERVATIONS_DIR, PER_OBJECT_MD, TIMINGS_FILE, TIMINGS_SUMMARY_FILE, TRIALS_FILE, VIDEOS_DIR,
-                                read_trials, trial_stem)
+from bench.results.runs import (
+    OBSERVATIONS_DIR,
+    PER_OBJECT_MD,
+    TIMINGS_FILE,
+    TIMINGS_SUMMARY_FILE,
+    TRIALS_FILE,
+    VIDEOS_DIR,
+    format_rate,
+    read_trials,
+    trial_stem,
+)
 from bench.results.summary import summarize, write_summary, write_tables
-from bench.sim.scene import SceneConfig, UnsettledScene, scene_seed
 from bench.sim.object_sim import ObjectSim
+from bench.sim.scene import SceneConfig, UnsettledScene, scene_seed
 from bench.sim.trial import FAILURE_REASONS, TrialConfig, TrialEnv, TrialResult
 from bench.sim.video import VIDEO_MODES, TrialVideo
 

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from bench.commands.common import scene_config
 import argparse
 from pathlib import Path
 
+from bench.commands.common import scene_config
 from bench.objects.sets import find_object, resolve_set
+from bench.results.runs import file_safe
 from bench.sim.object_sim import ObjectSim
 from bench.sim.observation import write_observation
-from bench.results.runs import file_safe
 from bench.sim.scene import SceneConfig
 
 

@@ -2,21 +2,20 @@
 
 from __future__ import annotations
 
-from bench.commands.common import scene_config
-import json
 import argparse
+import json
 from dataclasses import replace
-
 from pathlib import Path
 
 import cv2
 
+from bench.commands.common import scene_config
 from bench.errors import BenchError
 from bench.grasp import Rectangle
 from bench.objects.sets import find_object, resolve_set
 from bench.sim.object_sim import ObjectSim
-from bench.sim.robot.gripper import nearest_jaw_size
 from bench.sim.render import shared_renderer
+from bench.sim.robot.gripper import nearest_jaw_size
 from bench.sim.scene import SIDE_CAMERA, SceneConfig
 from bench.sim.trial import TrialConfig
 

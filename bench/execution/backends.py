@@ -16,7 +16,8 @@ import signal
 import traceback
 from collections.abc import Hashable
 from dataclasses import dataclass
-from multiprocessing.connection import Connection, wait as wait_ready
+from multiprocessing.connection import Connection
+from multiprocessing.connection import wait as wait_ready
 from typing import Any
 
 from bench.execution.job import Job, Task, UnitResult

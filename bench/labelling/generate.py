@@ -23,18 +23,19 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from bench.labelling.sampler import SamplerConfig, sample_candidates
-from bench.data.splits import make_splits
+
 from bench.cache import write_atomic as _write_atomic
+from bench.camera import metres_to_px, object_depth
+from bench.data.splits import make_splits
 from bench.errors import BenchError
 from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
-from bench.camera import metres_to_px, object_depth
 from bench.grasp import Rectangle
+from bench.labelling.sampler import SamplerConfig, sample_candidates
 from bench.objects.sets import ObjectSpec, resolve_set
 from bench.provenance import git_commit, package_versions
 from bench.results.runs import SCENES_FILE, TIMINGS_FILE, file_safe, is_crashed, read_trials
-from bench.sim.robot.gripper import JAW_SIZES
 from bench.sim.object_sim import ObjectSim
+from bench.sim.robot.gripper import JAW_SIZES
 from bench.sim.scene import SceneConfig, scene_seed
 from bench.sim.trial import TrialConfig, TrialEnv
 

@@ -30,9 +30,9 @@ import numpy as np
 
 from bench.grasp import WorldGrasp
 from bench.objects.sets import resolve_set
+from bench.sim.object_sim import ObjectSim
 from bench.sim.robot.ur5 import HOME, JOINTS
 from bench.sim.scene import SceneConfig
-from bench.sim.object_sim import ObjectSim
 from bench.sim.trial import TrialConfig, TrialEnv
 
 TOL_POS, TOL_ROT = 1e-3, 1e-2

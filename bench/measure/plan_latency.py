@@ -17,8 +17,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from bench.objects.sets import resolve_set
 from bench.errors import BenchError
+from bench.objects.sets import resolve_set
 from bench.policy import call_policy, load_policy, parse_policy_options
 from bench.sim.object_sim import ObjectSim
 from bench.sim.scene import SceneConfig, UnsettledScene, scene_seed

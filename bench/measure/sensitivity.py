@@ -15,10 +15,10 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-from bench.results.compare import compare_runs
 from bench.commands.run import RunConfig, run_benchmark
-from bench.sim.scene import PHYSICS_PROFILES, SceneConfig
+from bench.results.compare import compare_runs
 from bench.results.runs import format_rate
+from bench.sim.scene import PHYSICS_PROFILES, SceneConfig
 from bench.stats import wilson_interval
 
 FRICTIONS = (0.25, 0.5, 1.0)

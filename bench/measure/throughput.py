@@ -17,8 +17,8 @@ from dataclasses import replace
 from pathlib import Path
 from tempfile import TemporaryDirectory
 
-from bench.labelling.generate import DatasetConfig, generate
 from bench.execution import ExecConfig
+from bench.labelling.generate import DatasetConfig, generate
 
 
 def measure(objects: str, limit: int, candidates: int) -> dict:

@@ -12,8 +12,14 @@ import trimesh
 from bench.errors import MeshError
 from bench.objects.decompose import DecompConfig, Decomposition, decompose
 from bench.objects.mesh_cache import load_mesh_cached
-from bench.objects.normalize import (SIZING_PROFILES, MassProperties, NormalizeConfig, check_size, mass_properties,
-                                    unitless_scale)
+from bench.objects.normalize import (
+    SIZING_PROFILES,
+    MassProperties,
+    NormalizeConfig,
+    check_size,
+    mass_properties,
+    unitless_scale,
+)
 from bench.objects.sets import ObjectSpec
 from bench.objects.shapes import SHAPES
 

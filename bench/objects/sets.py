@@ -26,8 +26,8 @@ from pathlib import Path
 
 from bench.errors import BenchError
 from bench.objects.mesh_io import MESH_EXTENSIONS
-from bench.objects.units import SIZING_PROFILES, UNIT_CHOICES, UNITS
 from bench.objects.shapes import SHAPE_MASSES, SHAPES
+from bench.objects.units import SIZING_PROFILES, UNIT_CHOICES, UNITS
 
 DEFAULT_FOLDER_UNITS = "jacquard"
 DECLARATION = "graspbench.toml"

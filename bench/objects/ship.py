@@ -5,10 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bench.cache import entry_lock
 from bench.errors import MeshError
 from bench.execution import ExecConfig, Task, UnitResult, execute, progress_bar
 from bench.objects.asset import SHIPPED_DECOMPOSITIONS, prepare_mesh
-from bench.cache import entry_lock
 from bench.objects.decompose import DecompConfig, cache_key, load_hulls, run_coacd, save_hulls
 from bench.objects.normalize import NormalizeConfig
 from bench.objects.sets import ObjectSpec

@@ -16,10 +16,10 @@ from __future__ import annotations
 
 from itertools import combinations
 
-from bench.results.compare import compare_runs
 from bench.errors import BenchError
 from bench.report.figures import crop_around, draw_grasp, failure_chart, jpeg, read_rgb
 from bench.report.load import RunFolder
+from bench.results.compare import compare_runs
 from bench.results.runs import file_safe, trial_stem
 from bench.results.summary import summarize
 from bench.stats import wilson_interval

@@ -11,7 +11,6 @@ from bench.results.runs import OBSERVATIONS_DIR, TRIALS_FILE, VIDEOS_DIR, open_r
 from bench.results.summary import summarize
 
 
-
 @dataclass(frozen=True)
 class RunFolder:
     path: Path

@@ -24,8 +24,8 @@ from pathlib import Path
 
 from scipy.stats import binom, fisher_exact
 
-from bench.results.compare import Key, outcomes_by_scene, without_crashed
 from bench.errors import BenchError
+from bench.results.compare import Key, outcomes_by_scene, without_crashed
 from bench.results.runs import CONFIG_FILE, format_rate, open_run, read_json, read_trials
 from bench.stats import wilson_interval
 

@@ -12,13 +12,13 @@ baseline on the same scenes (`bench compare`'s exact McNemar test). A missing fi
 from __future__ import annotations
 
 import argparse
-import statistics
 import json
+import statistics
 from pathlib import Path
 
+from bench.errors import BenchError
 from bench.results.compare import compare_runs
 from bench.results.runs import SUMMARY_FILE, TRIALS_FILE, format_rate, read_json, read_trials
-from bench.errors import BenchError
 from bench.stats import wilson_interval
 
 POLICIES = ("ddnet", "ddnet-no-orientation", "ddnet-no-centre", "ddnet-no-matching", "grconvnet", "ggcnn",

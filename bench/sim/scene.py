@@ -36,8 +36,8 @@ import numpy as np
 
 from bench.camera import CameraConfig
 from bench.errors import BenchError
-from bench.sim.model_cache import compile_cached
 from bench.provenance import object_hash
+from bench.sim.model_cache import compile_cached
 
 
 class UnsettledScene(BenchError):

@@ -17,9 +17,10 @@ import mujoco
 import numpy as np
 
 from bench.cache import cache_enabled, cache_root, discard_entry, read_entry, write_entry
-from bench.sim.model_cache import model_key
 from bench.objects.asset import SimObject
+from bench.sim.model_cache import model_key
 from bench.sim.scene import Scene, SceneConfig, UnsettledScene, make_scene, scene_model_inputs
+
 
 def scene_key(obj: SimObject, cfg: SceneConfig) -> str:
     """The part of the key shared by an object's scenes (computed once per object)."""

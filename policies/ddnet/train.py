@@ -7,8 +7,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import torch
 
-from bench.metrics.rect import rect_correct
 from bench.grasp import DoubleDot
+from bench.metrics.rect import rect_correct
 from policies.ddnet.decode import DecodeConfig, decode
 from policies.ddnet.labels import paint_targets
 from policies.ddnet.loss import ddnet_loss

@@ -21,7 +21,6 @@ from policies.dexnet.scoring import analytic_scores, learned_scores
 from policies.training.weights import load_state, read_config, weights_folder, weights_info
 
 
-
 def to_rectangles(X: np.ndarray, scores: np.ndarray, margin_px: float, jaw_px: float) -> list[Rectangle]:
     """Feature vectors (p1x, p1y, p2x, p2y) to Rectangles whose fingers sit outside the contacts."""
     p1, p2 = X[:, :2], X[:, 2:4]

@@ -13,8 +13,8 @@ import math
 import numpy as np
 import torch
 
-from bench.grasp import Rectangle
 from bench.depth_image import height_gradients
+from bench.grasp import Rectangle
 from policies.dexnet.sampler import AntipodalConfig
 
 

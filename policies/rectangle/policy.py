@@ -21,7 +21,6 @@ from policies.training.views import invert, network_input, view_matrix
 from policies.training.weights import load_state, read_config, weights_folder, weights_info
 
 
-
 class RectMapPolicy:
     """Options: weights (a `bench train` folder; default: the shipped ones), threshold,
     min_distance_px, threads, max_opening_m (drop grasps wider than this; 0, the default,

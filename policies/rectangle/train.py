@@ -15,8 +15,7 @@ from bench.metrics.rect import rect_correct
 from policies.rectangle.maps import RectDecodeConfig, decode_rect_maps, paint_rect_maps
 from policies.rectangle.nets import MAP_NAMES, RectNetConfig, build_rectnet
 from policies.training.data import TrainingImage
-from policies.training.views import (AugmentConfig, apply_points, invert, network_input, scale_of,
-                                     view_matrix)
+from policies.training.views import AugmentConfig, apply_points, invert, network_input, scale_of, view_matrix
 
 
 def transform_rect(r: Rectangle, M: np.ndarray) -> Rectangle:

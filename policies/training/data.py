@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from bench.data.jacquard import iter_jacquard
 from bench.data.splits import SPLITS_FILE, make_splits
 from bench.data.splits import read_splits as bench_read_splits
-from bench.data.jacquard import iter_jacquard
 from bench.errors import BenchError
 from bench.grasp import Rectangle
 

@@ -28,8 +28,15 @@ A policy that raises: `policy_error`; one that returns nothing: `no_grasp`. Ever
 records when and why holding stopped (`lost_at`), the carry distance and the deepest contact.
 """
 
-from bench.sim.trial.config import (DROP_POINTS, FAILURE_REASONS, NUDGES, TrialConfig, TrialFailure, TrialResult,
-                                    choose_drop_point)
+from bench.sim.trial.config import (
+                                    DROP_POINTS,
+                                    FAILURE_REASONS,
+                                    NUDGES,
+                                    TrialConfig,
+                                    TrialFailure,
+                                    TrialResult,
+                                    choose_drop_point,
+)
 from bench.sim.trial.env import TrialEnv
 
 __all__ = ["DROP_POINTS", "FAILURE_REASONS", "NUDGES", "TrialConfig", "TrialEnv", "TrialFailure", "TrialResult",

@@ -10,7 +10,6 @@ import numpy as np
 from bench.grasp import WorldGrasp, WorldGraspConfig
 from bench.sim.robot.gripper import GripperConfig
 
-
 # "crashed": the worker running the trial died or hung twice, or the harness raised
 # (bench.execution): a harness fault, recorded with its cause but counted in no rate.
 FAILURE_REASONS = ("no_grasp", "unreachable", "collision", "empty", "slipped", "dropped", "missed_drop",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+
 from bench.sim.trial.config import TrialFailure
 from bench.sim.trial.state import TrialState
 

@@ -21,8 +21,17 @@ from bench.sim.observation import observe, place_object
 from bench.sim.robot import make_robot
 from bench.sim.robot.base import Robot
 from bench.sim.robot.gripper import FingerDrive, GripperHandles
-from bench.sim.scene import (Scene, SceneConfig, add_object, apply_contact_settings, base_spec, build_scene_model,
-                             object_geom_ids, object_qpos_adr, warnings_raised)
+from bench.sim.scene import (
+    Scene,
+    SceneConfig,
+    add_object,
+    apply_contact_settings,
+    base_spec,
+    build_scene_model,
+    object_geom_ids,
+    object_qpos_adr,
+    warnings_raised,
+)
 from bench.sim.trial.config import Goal, TrialConfig, TrialFailure
 
 _array_min = np.minimum.reduce  # ndarray.min without its Python wrapper (a call every step)
