@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from bench.commands.common import crash_exit, execution_config, scene_config
+from bench.results.runs import SCENES_FILE
 
 
 def main(args: argparse.Namespace) -> int:
@@ -21,4 +22,4 @@ def main(args: argparse.Namespace) -> int:
     result = generate(cfg, Path(args.out), execution=execution_config(args))
     print(json.dumps({k: v for k, v in result.items() if k not in ("config", "versions")}, indent=1))
     return crash_exit(result["crashed"], result["images"] + result["crashed"], "images",
-                      f'the "crashed" lines of {Path(args.out) / "scenes.jsonl"}')
+                      f'the "crashed" lines of {Path(args.out) / SCENES_FILE}')

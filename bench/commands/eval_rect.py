@@ -32,7 +32,7 @@ from bench.metrics.rect import rect_correct, rect_iou
 from bench.objects.sets import find_object, resolve_set
 from bench.policy import PolicyInput, call_policy, load_policy, parse_policy_options
 from bench.provenance import git_commit, package_versions
-from bench.results.runs import TRIALS_FILE, format_rate
+from bench.results.runs import PER_OBJECT_MD, TRIALS_FILE, format_rate
 from bench.results.summary import summarize, write_summary, write_tables
 from bench.sim.object_sim import ObjectSim
 from bench.sim.robot.gripper import nearest_jaw_size
@@ -178,7 +178,7 @@ def main(args: argparse.Namespace) -> int:
     data = Path(args.data)
     out = Path(args.out or f"results/rect_{args.policy.replace(':', '_').replace('.', '_')}_{data.name}_{args.split}")
     summary = eval_rect(cfg, data, out)
-    print((out / "per_object.md").read_text())
+    print((out / PER_OBJECT_MD).read_text())
     print(f"rectangle metric: {format_rate(summary['successes'], summary['trials'], summary['ci95'])}")
     if summary["agreement_with_simulation"]:
         print("agreement with simulated trials:", json.dumps(summary["agreement_with_simulation"]))

@@ -19,7 +19,7 @@ from typing import IO
 
 from bench.cache import write_atomic
 from bench.errors import BenchError
-from bench.results.runs import is_crashed, read_trials
+from bench.results.runs import CONFIG_FILE, is_crashed, read_trials
 
 UnitKey = tuple[str, Hashable]
 
@@ -56,7 +56,7 @@ class RunFolder:
 
     @property
     def config_path(self) -> Path:
-        return self.out / "config.json"
+        return self.out / CONFIG_FILE
 
     def stored_config(self) -> dict | None:
         if self.config_path.is_file():

@@ -26,7 +26,7 @@ import numpy as np
 
 from bench.cache import write_atomic as _write_atomic
 from bench.camera import metres_to_px, object_depth
-from bench.data.splits import make_splits
+from bench.data.splits import SPLITS_FILE, make_splits
 from bench.errors import BenchError
 from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
 from bench.grasp import Rectangle
@@ -199,7 +199,7 @@ def generate(cfg: DatasetConfig, out: Path, execution: ExecConfig | None = None,
     rows = folder.finalize(order)
     records = [r for r in rows if "skipped" not in r]
     splits = make_splits([(r["object"], f"{r['folder']}/{r['image']}") for r in records], cfg.seed)
-    _write_atomic(out / "splits.json", lambda p: p.write_text(json.dumps(splits, indent=1) + "\n"))
+    _write_atomic(out / SPLITS_FILE, lambda p: p.write_text(json.dumps(splits, indent=1) + "\n"))
     skipped = {f"{r['object']} {r['pose']}": f"{r['skipped']}: {r['detail']}" for r in rows
                if "skipped" in r and not is_crashed(r)}
     crashed = {f"{r['object']} {r['pose']}": r["detail"] for r in rows if is_crashed(r)}

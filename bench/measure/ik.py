@@ -154,7 +154,7 @@ def evaluate(name: str, solver: Solver, env: TrialEnv, targets: list[Target], qa
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| solver | solved (verified) | claimed | outside jnt_range | median ms | mean ms | median |q - seed| (rad) |",
+    lines = ["| solver | solved (verified) | claimed | outside jnt_range | median ms | mean ms | median joint distance from the seed (rad) |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
         d = "-" if r["median_seed_dist_rad"] is None else f"{r['median_seed_dist_rad']:.3f}"

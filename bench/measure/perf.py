@@ -41,7 +41,7 @@ from bench.commands.run import RunConfig, run_benchmark
 from bench.execution import ExecConfig
 from bench.labelling.generate import DatasetConfig, generate
 from bench.provenance import git_commit
-from bench.results.runs import read_trials
+from bench.results.runs import TIMINGS_FILE, TRIALS_FILE, read_trials
 
 SHIPPED = ("centroid", "random", "ddnet", "dexnet", "dexnet-analytic", "ggcnn", "grconvnet")
 _PHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -126,7 +126,7 @@ def replay(tape: _Tape) -> tuple[float, float, int]:
 
 
 def _trials(out: Path) -> int:
-    return sum(1 for r in read_trials(out / "trials.jsonl") if "skipped" not in r)
+    return sum(1 for r in read_trials(out / TRIALS_FILE) if "skipped" not in r)
 
 
 @contextmanager
@@ -162,7 +162,7 @@ def benchmark_rates(robot: str, limit: int, poses: int) -> dict:
             t0 = time.perf_counter()
             run_benchmark(cfg, out, show_progress=False, execution=ExecConfig(workers=workers))
             walls[workers] = time.perf_counter() - t0
-            files[workers] = (out / "trials.jsonl").read_bytes()
+            files[workers] = (out / TRIALS_FILE).read_bytes()
         means = json.loads((Path(tmp) / "w1" / "timings.json").read_text())["timing_means_s"]
     limit_rate = 60 * n / physics_s
     e2e = 60 * n / walls[1]
@@ -206,7 +206,7 @@ def memory_growth(trials: int, workers: int) -> dict:
         run_benchmark(cfg, Path(tmp), show_progress=True, save_observations=False,
                       execution=ExecConfig(workers=workers))
         wall = time.perf_counter() - t0
-        rows = read_trials(Path(tmp) / "timings.jsonl")
+        rows = read_trials(Path(tmp) / TIMINGS_FILE)
     by_worker: dict[int, list[tuple[int, float]]] = defaultdict(list)
     for r in rows:  # timings.jsonl is in canonical order: put each worker's back in its own order
         by_worker[r["worker_pid"]].append((r["worker_unit"], r["rss_mb"]))

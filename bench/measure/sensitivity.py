@@ -11,13 +11,12 @@ not in another; the centroid-minus-random gap is paired over the scenes both pol
 from __future__ import annotations
 
 import argparse
-import json
 from dataclasses import replace
 from pathlib import Path
 
 from bench.commands.run import RunConfig, run_benchmark
 from bench.results.compare import compare_runs
-from bench.results.runs import format_rate
+from bench.results.runs import SUMMARY_FILE, format_rate, read_json
 from bench.sim.scene import PHYSICS_PROFILES, SceneConfig
 from bench.stats import wilson_interval
 
@@ -51,9 +50,9 @@ def table(root: Path) -> str:
     for physics in PHYSICS_PROFILES:
         for friction in FRICTIONS:
             a, b = (run_dir(root, p, friction, physics) for p in POLICIES)
-            if not (a / "summary.json").exists() or not (b / "summary.json").exists():
+            if not (a / SUMMARY_FILE).exists() or not (b / SUMMARY_FILE).exists():
                 continue
-            sa, sb = (json.loads((d / "summary.json").read_text()) for d in (a, b))
+            sa, sb = (read_json(d / SUMMARY_FILE) for d in (a, b))
             cmp = compare_runs(a, b, allow_partial=True)
             t = cmp["table"]
             sim_errors = sa["failures"].get("sim_error", 0)

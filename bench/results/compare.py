@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from bench.errors import BenchError
-from bench.results.runs import format_rate, is_crashed, open_run
+from bench.results.runs import TRIALS_FILE, format_rate, is_crashed, open_run
 from bench.stats import mcnemar_exact, wilson_interval
 
 Key = tuple[str, int, int]
@@ -50,7 +50,7 @@ def _load_run(folder: Path, allow_crashed: bool = False) -> tuple[dict[Key, bool
     keys of crashed units (see without_crashed)."""
     run = open_run(folder)
     rows, crashed = without_crashed(run.trials, str(folder), allow_crashed)
-    success = outcomes_by_scene(rows, str(folder / "trials.jsonl"))
+    success = outcomes_by_scene(rows, str(folder / TRIALS_FILE))
     objects = {key: key[0] for key in success}
     return success, objects, {**run.summary, "policy": run.policy}, crashed
 
