@@ -19,6 +19,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "objects": ("bench.commands.objects", "list an object set: id, size, mass, hull count, status"),
     "scene": ("bench.commands.scene", "render one scene's observation in Jacquard's file naming"),
     "trial": ("bench.commands.trial", "run one given grasp (Jacquard line, pixels) in one scene and print the outcome"),
+    "replay": ("bench.commands.replay", "replay one trial of a run from its folder alone, bit for bit, and check it"),
     "run": ("bench.commands.run", "benchmark a policy: every object in K poses, closed-loop trials, tables and CI"),
     "dataset": ("bench.commands.dataset", "generate a Jacquard-style dataset labelled by simulated trials"),
     "train": ("bench.commands.train", "train a learned policy's weights on a data set (seeded, checkpointed, resumable)"),
@@ -64,6 +65,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grasp", required=True, help='"x;y;theta;opening;jaw" in pixels and degrees')
     p.add_argument("--robot", choices=list(ROBOTS), default="ur5")
     p.add_argument("--jaw", type=float, default=0, help="finger width in cm (default: nearest to the line's jaw)")
+    p.add_argument("--frames", default="", help="save a side view (PNG) after each phase into this folder")
+    p = sub.add_parser("replay", help=_help("replay"))
+    p.add_argument("run", metavar="RUN_DIR", help="a `bench run` folder")
+    p.add_argument("--object", required=True, help="the trial's object id")
+    p.add_argument("--pose", type=int, required=True, help="the trial's pose index")
     p.add_argument("--frames", default="", help="save a side view (PNG) after each phase into this folder")
     p = sub.add_parser("run", help=_help("run"))
     p.add_argument("--policy", default="centroid", help="registered name or package.module:Class")

@@ -137,7 +137,7 @@ def test_a_run_can_be_extended_in_place(tmp_path):
 def test_summary_schema_names_what_is_missing_or_mistyped():
     good = {"metric_name": "m", "policy": "p", "policy_options": {}, "objects": "o", "allow_mask": True, "config": {},
             "versions": {}, "git_commit": "x", "trials": 1, "successes": 1, "success_rate": 1.0, "ci95": [0.2, 1.0],
-            "per_object": {}, "failures": {}, "crashed": 0, "crashed_units": []}
+            "per_object": {}, "failures": {}, "openings_over_stroke": 0, "crashed": 0, "crashed_units": []}
     check_summary(good)
     with pytest.raises(ValueError, match="missing 'ci95'"):
         check_summary({k: v for k, v in good.items() if k != "ci95"})

@@ -364,5 +364,9 @@ def main(args: argparse.Namespace) -> int:
     print((out / PER_OBJECT_MD).read_text())
     print(f"{summary['policy']}: {format_rate(summary['successes'], summary['trials'], summary['ci95'])}  "
           f"results in {out}/")
+    if summary["openings_over_stroke"]:
+        print(f"warning: {summary['openings_over_stroke']} of {summary['trials']} executed grasps were wider than the "
+              f"gripper's {100 * cfg.trial.gripper.max_opening:g} cm stroke; the fingers opened only to the stroke "
+              f"(opening_clipped in {out / TRIALS_FILE})", file=sys.stderr)
     return crash_exit(summary["crashed"], summary["trials"] + summary["crashed"], "trials",
                       f'the "crashed" lines of {out / TRIALS_FILE}')

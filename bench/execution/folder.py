@@ -12,7 +12,9 @@ finished in.
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import typing
 from collections.abc import Callable, Hashable, Iterable
 from pathlib import Path
 from typing import IO
@@ -34,6 +36,29 @@ def with_defaults(stored: dict, defaults: dict) -> dict:
         elif isinstance(v, dict) and isinstance(out[k], dict):
             out[k] = with_defaults(out[k], v)
     return out
+
+
+def config_from_doc(cls: type, doc: dict):
+    """The (frozen, nested) config dataclass `cls` that `doc` (dataclasses.asdict of one, as
+    config.json stores it) was made from: nested configs rebuilt, JSON lists back to tuples.
+    Keys `cls` does not know are an error; keys `doc` lacks take their defaults."""
+    hints = typing.get_type_hints(cls)
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        if f.name in doc:
+            kwargs[f.name] = _config_value(hints[f.name], doc[f.name])
+    unknown = set(doc) - {f.name for f in dataclasses.fields(cls)}
+    if unknown:
+        raise BenchError(f"a stored {cls.__name__} has fields this graspbench does not know: {', '.join(sorted(unknown))}")
+    return cls(**kwargs)
+
+
+def _config_value(kind: object, value: object) -> object:
+    if dataclasses.is_dataclass(kind) and isinstance(value, dict):
+        return config_from_doc(kind, value)
+    if isinstance(value, list):  # configs hold tuples; JSON gave lists
+        return tuple(_config_value(None, v) for v in value)
+    return value
 
 
 def unit_key(record: dict) -> UnitKey:

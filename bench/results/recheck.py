@@ -14,7 +14,7 @@ from pathlib import Path
 
 from bench.results.runs import TRIALS_FILE, read_trials
 
-ADDED_LATER = {"timings", "asset_hash", "replans", "nudge"}
+ADDED_LATER = {"timings", "asset_hash", "replans", "nudge", "opening_clipped"}
 
 
 def _close(a: object, b: object) -> bool:

@@ -35,6 +35,8 @@ SUMMARY_SCHEMA: dict[str, tuple[type | tuple[type, ...], str]] = {
     "ci95": (list, "95% Wilson interval of the success rate"),
     "per_object": (dict, "object -> {successes, trials, failures: reason -> count}"),
     "failures": (dict, "failure reason -> count"),
+    "openings_over_stroke": (int, "counted trials whose executed grasp was wider than the gripper's stroke "
+                                  "(the fingers opened to the stroke: opening_clipped in the records)"),
     "crashed": (int, "units the harness failed to run (a worker died or hung, or the harness raised), "
                      "left out of every count above"),
     "crashed_units": (list, "each crashed unit's object, pose (or image) and cause, as in the records file"),
@@ -73,6 +75,7 @@ def summarize(trials: list[dict], header: dict) -> dict:
     lo, hi = wilson_interval(k, n)
     out = {**header, "trials": n, "successes": k, "success_rate": k / n if n else 0.0,
            "ci95": [round(lo, 4), round(hi, 4)], "per_object": per_object, "failures": dict(sorted(failures.items())),
+           "openings_over_stroke": sum(bool(t.get("opening_clipped")) for t in trials),
            "crashed": len(crashed),
            "crashed_units": [{k: t.get(k) for k in ("object", "pose", "image", "detail") if k in t} for t in crashed]}
     hashes = {t["object"]: t["asset_hash"] for t in trials if t.get("asset_hash")}

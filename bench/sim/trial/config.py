@@ -101,6 +101,9 @@ class TrialResult:
     lost_at: dict | None = None  # when and why holding stopped: {"phase", "t_s", "why"}
     nudge: dict | None = None  # the disturbance applied after the observation
     replans: int = 0  # closed loop: how many re-plans changed the target
+    # The executed grasp was wider than the gripper's stroke: the fingers opened only to the
+    # stroke (summary.json counts these as openings_over_stroke).
+    opening_clipped: bool = False
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -65,6 +65,7 @@ class TrialEnv(TrialState):
             timings.update(self._timings)
         result.world_grasp = self._goal.wg.to_dict()  # the closed loop may have moved it
         result.replans = self._replans
+        result.opening_clipped = bool(self._goal.wg.opening > cfg.gripper.max_opening)
         result.object_rise_m = round(self._rise, 4)
         result.max_penetration_m = round(self._max_pen, 5)
         result.lost_at = self._lost

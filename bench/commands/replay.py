@@ -1,0 +1,88 @@
+"""`bench replay RUN_DIR --object ID --pose K [--frames DIR]`: one trial of a run again, from
+its folder alone, bit for bit.
+
+A trial is a function of its run's config (config.json), its object and its scene seed, and
+of the grasp the policy returned, which its record keeps at full precision (`image_grasp`).
+So an open-loop trial replays without the policy: the recorded grasp is executed in the
+recorded scene with the run's robot, jaw, scene and trial settings, through `bench trial`'s
+own code, and every field of the new record is checked against the stored one. (In a
+closed-loop run, replan_hz > 0, the policy chose the final grasp during the approach: the
+record cannot replay it without the policy, and replay says so.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import asdict, replace
+from pathlib import Path
+
+from bench.commands.run import RunConfig
+from bench.commands.trial import run_given_grasp
+from bench.errors import BenchError
+from bench.execution.folder import config_from_doc, with_defaults
+from bench.results.runs import open_run
+from bench.sim.scene import PHYSICS_PROFILES
+
+# Record fields that say how the grasp reached the trial, not what the trial did: the grasp's
+# place in the policy's ranking and its type (a replay executes the one recorded rectangle).
+NOT_REPLAYED = ("executed_index", "kind", "timings")
+
+
+def grasp_line(image_grasp: dict) -> str:
+    """The grasp as a `--grasp` line at full precision (repr: every float round-trips)."""
+    return ";".join(repr(float(image_grasp[k])) for k in ("x", "y", "theta_deg", "opening", "jaw"))
+
+
+def run_config(doc: dict) -> RunConfig:
+    """The RunConfig a run folder's config.json holds (fields added later at their defaults)."""
+    return config_from_doc(RunConfig, with_defaults(doc, json.loads(json.dumps(asdict(RunConfig())))))
+
+
+def _strip(value: object) -> object:
+    if isinstance(value, dict):
+        return {k: _strip(v) for k, v in value.items() if k not in NOT_REPLAYED}
+    return value
+
+
+def replay_trial(run_dir: Path, object_id: str, pose: int, frames: Path | None = None) -> dict:
+    """Replay one trial; returns the grasp line, the new record, and the fields that differ
+    from the stored record (none when the replay is exact)."""
+    run = open_run(run_dir)
+    stored = next((t for t in run.trials if t["object"] == object_id and int(t["pose"]) == int(pose)), None)
+    if stored is None:
+        raise BenchError(f"{run_dir}: no trial of {object_id!r} pose {pose} (skipped or not run)")
+    if not stored.get("image_grasp"):
+        raise BenchError(f"{run_dir}: {object_id} pose {pose} executed no grasp ({stored.get('reason')}): nothing to replay")
+    cfg = run_config(run.config)
+    if cfg.trial.replan_hz > 0:
+        raise BenchError(f"{run_dir}: a closed-loop run (replan_hz {cfg.trial.replan_hz:g}): the policy moved the grasp "
+                         "during the approach, so only `bench run` with the policy can replay it")
+    line = grasp_line(stored["image_grasp"])
+    trial = replace(cfg.trial, robot=cfg.robot)
+    replayed = run_given_grasp(cfg.objects, object_id, stored["scene_seed"], line, robot=cfg.robot,
+                               jaw_m=trial.gripper.jaw, scene_cfg=cfg.scene, trial_cfg=trial, frames=frames,
+                               units=cfg.units)
+    fields = [k for k in replayed if k in stored and k not in NOT_REPLAYED and k not in ("object", "scene_seed", "robot")]
+    differ = [k for k in fields if _strip(replayed[k]) != _strip(stored[k])]
+    command = (f"bench trial --objects {cfg.objects} --object {object_id} --seed {stored['scene_seed']} "
+               f"--robot {cfg.robot} --jaw {100 * trial.gripper.jaw:g}"
+               + (f" --units {cfg.units}" if cfg.units else "")
+               + (f" --friction {cfg.scene.physics.friction:g}" if cfg.scene.physics != PHYSICS_PROFILES["anti-slip"] else "")
+               + f' --grasp "{line}"')
+    return {"grasp": line, "command": command, "differences": differ, "replayed": replayed, "stored": stored}
+
+
+def main(args: argparse.Namespace) -> int:
+    """`bench replay`: exit 0 when the replay is the stored trial, 1 when a field differs."""
+    out = replay_trial(Path(args.run), args.object, args.pose, Path(args.frames) if args.frames else None)
+    r = out["replayed"]
+    print(out["command"])
+    print(f"{'success' if r['success'] else r['reason']}" + (f" ({r['detail']})" if r.get("detail") else ""))
+    if out["differences"]:
+        for k in out["differences"]:
+            print(f"  {k}: stored {out['stored'][k]!r}, replayed {r[k]!r}")
+        print("the replay differs from the stored trial")
+        return 1
+    print("the replay is the stored trial, field for field")
+    return 0
