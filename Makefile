@@ -12,7 +12,7 @@ OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 DATA ?= data/random400
 EPOCHS ?= 40
 
-.PHONY: setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-dataset sensitivity data train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean
+.PHONY: setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-stability perf-dataset sensitivity data train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -139,6 +139,11 @@ gate: setup
 perf-ik: setup
 	$(BIN)/pip install --quiet -e '.[ik]'
 	$(BIN)/python -m bench.measure.ik --out $(B)/perf/ik.json
+
+# Verdict stability: 200 trials of the centroid YCB UR5 baseline replayed with the grasp moved 0.2 mm and
+# turned 0.2 degrees (README, Reproducibility); the judge's before/after figure of "The judge, second pass".
+perf-stability: setup
+	$(BIN)/python -m bench.measure.stability --run $(B)/centroid_ycb_ur5 --trials 200 --out $(B)/perf/stability.json
 
 perf-dataset: setup
 	$(BIN)/python -m bench.measure.throughput
