@@ -21,11 +21,13 @@ import fcntl
 import hashlib
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TypeVar
 
 from bench.errors import BenchError
 
+T = TypeVar("T")
 _CODE: str | None = None
 MAGIC = b"graspbench-cache/1\n"
 _WARNED_UNWRITABLE = False
@@ -122,10 +124,18 @@ def read_entry(path: Path, key: str) -> bytes | None:
     return payload
 
 
-def discard_entry(path: Path, why: str) -> None:
-    """An entry whose payload passed the checksum but could not be decoded (written by a
-    bug, or by another version of a library): reported and deleted."""
-    _damaged(path, why)
+def load_entry(path: Path, key: str, decode: Callable[[bytes], T], what: str) -> T | None:
+    """decode(payload) of the entry at `path` (read_entry's checks first); None when there is
+    none, or when its payload cannot be decoded as `what` (written by a bug, or by another
+    version of a library): that entry is reported and deleted like a damaged one."""
+    data = read_entry(path, key)
+    if data is None:
+        return None
+    try:
+        return decode(data)
+    except Exception as exc:
+        _damaged(path, f"not {what} ({type(exc).__name__})")
+        return None
 
 
 def _damaged(path: Path, why: str) -> None:

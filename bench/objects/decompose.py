@@ -30,7 +30,7 @@ import numpy as np
 import trimesh
 from tqdm import tqdm
 
-from bench.cache import cache_root, discard_entry, entry_lock, read_entry, warn, write_atomic, write_entry
+from bench.cache import cache_root, entry_lock, load_entry, warn, write_atomic, write_entry
 
 CHILD = Path(__file__).with_name("coacd_child.py")
 
@@ -145,14 +145,7 @@ def _shipped(shipped: Path | None, key: str) -> Decomposition | None:
 
 
 def _cached(path: Path, key: str) -> Decomposition | None:
-    data = read_entry(path, key)
-    if data is None:
-        return None
-    try:
-        return hulls_from_bytes(data)
-    except Exception as exc:
-        discard_entry(path, f"not a decomposition ({type(exc).__name__})")
-        return None
+    return load_entry(path, key, hulls_from_bytes, "a decomposition")
 
 
 def decompose(mesh: trimesh.Trimesh, cfg: DecompConfig, shipped: Path | None = None,

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from bench.cache import cache_enabled, cache_root, code_digest, discard_entry, read_entry, write_entry
+from bench.cache import cache_enabled, cache_root, code_digest, load_entry, write_entry
 from bench.objects.mesh_io import LoadedMesh, load_mesh
 
 
@@ -51,12 +51,9 @@ def load_mesh_cached(path: str, scale: float = 1.0, split_pieces: bool = False) 
     h.update(json.dumps([Path(path).suffix.lower(), scale, split_pieces, code_digest(), trimesh.__version__]).encode())
     key = h.hexdigest()[:32]
     entry = cache_root() / "meshes" / key[:2] / f"{key}.mesh"
-    data = read_entry(entry, key)
-    if data is not None:
-        try:
-            return _decode(data)
-        except Exception as exc:
-            discard_entry(entry, f"not a mesh ({type(exc).__name__})")
+    cached = load_entry(entry, key, _decode, "a mesh")
+    if cached is not None:
+        return cached
     buf = io.BytesIO()
     np.savez(buf, **_pack(load_mesh(path, scale, split_pieces)))
     data = buf.getvalue()

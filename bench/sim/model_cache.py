@@ -16,7 +16,7 @@ import json
 import mujoco
 import numpy as np
 
-from bench.cache import cache_enabled, cache_root, code_digest, discard_entry, read_entry, write_entry
+from bench.cache import cache_enabled, cache_root, code_digest, load_entry, write_entry
 
 
 def model_key(made_from: list) -> str:
@@ -31,12 +31,9 @@ def compile_cached(spec: mujoco.MjSpec, made_from: list) -> mujoco.MjModel:
     if not cache_enabled("model"):
         return spec.compile()
     path = cache_root() / "models" / (key := model_key(made_from))[:2] / f"{key}.mjb"
-    data = read_entry(path, key)
-    if data is not None:
-        try:
-            return _from_mjb(data)
-        except Exception as exc:
-            discard_entry(path, f"not a MuJoCo model ({type(exc).__name__})")
+    cached = load_entry(path, key, _from_mjb, "a MuJoCo model")
+    if cached is not None:
+        return cached
     model = spec.compile()
     buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
     mujoco.mj_saveModel(model, None, buf)

@@ -16,7 +16,7 @@ import json
 import mujoco
 import numpy as np
 
-from bench.cache import cache_enabled, cache_root, discard_entry, read_entry, write_entry
+from bench.cache import cache_enabled, cache_root, load_entry, write_entry
 from bench.objects.asset import SimObject
 from bench.sim.model_cache import model_key
 from bench.sim.scene import Scene, SceneConfig, UnsettledScene, make_scene, scene_model_inputs
@@ -34,12 +34,13 @@ def settled_scene(obj: SimObject, seed: int, cfg: SceneConfig, model: mujoco.MjM
         return make_scene(obj, seed, cfg, model)
     key = hashlib.sha256(f"{object_key}|{int(seed)}".encode()).hexdigest()[:32]
     path = cache_root() / "scenes" / key[:2] / f"{key}.json"
-    data = read_entry(path, key)
-    if data is not None:
-        try:
-            return _scene_from(json.loads(data), obj, seed, cfg)
-        except (ValueError, KeyError, TypeError) as exc:
-            discard_entry(path, f"not a settled scene ({type(exc).__name__})")
+    doc = load_entry(path, key, _scene_doc, "a settled scene")
+    if doc is not None:
+        if "unsettled" in doc:
+            raise UnsettledScene(str(doc["unsettled"]))
+        return Scene(obj=obj, seed=seed, object_pos=np.array(doc["pos"], dtype=float),
+                     object_quat=np.array(doc["quat"], dtype=float), settled=doc["settled"],
+                     settle_time=doc["settle_time"], attempts=doc["attempts"], config=cfg)
     try:
         scene = make_scene(obj, seed, cfg, model)
         doc = {"pos": scene.object_pos.tolist(), "quat": scene.object_quat.tolist(), "settled": scene.settled,
@@ -52,12 +53,12 @@ def settled_scene(obj: SimObject, seed: int, cfg: SceneConfig, model: mujoco.MjM
     return scene
 
 
-def _scene_from(doc: dict, obj: SimObject, seed: int, cfg: SceneConfig) -> Scene:
-    """The stored outcome (JSON floats round-trip exactly); UnsettledScene if it never came to rest."""
+def _scene_doc(data: bytes) -> dict:
+    """The stored outcome (JSON floats round-trip exactly): why it never came to rest, or its
+    pose; ValueError when it is neither."""
+    doc = json.loads(data)
     if "unsettled" in doc:
-        raise UnsettledScene(str(doc["unsettled"]))
-    pos, quat = np.array(doc["pos"], dtype=float), np.array(doc["quat"], dtype=float)
-    if pos.shape != (3,) or quat.shape != (4,):
+        return {"unsettled": str(doc["unsettled"])}
+    if np.shape(doc["pos"]) != (3,) or np.shape(doc["quat"]) != (4,) or not isinstance(doc["attempts"], int):
         raise ValueError("pose of the wrong shape")
-    return Scene(obj=obj, seed=seed, object_pos=pos, object_quat=quat, settled=doc["settled"],
-                 settle_time=doc["settle_time"], attempts=doc["attempts"], config=cfg)
+    return {k: doc[k] for k in ("pos", "quat", "settled", "settle_time", "attempts")}
