@@ -70,6 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run", metavar="RUN_DIR", help="a `bench run` folder")
     p.add_argument("--object", required=True, help="the trial's object id")
     p.add_argument("--pose", type=int, required=True, help="the trial's pose index")
+    p.add_argument("--with-policy", action="store_true",
+                   help="re-plan with the run's policy instead of executing the recorded grasp (always so for "
+                        "closed-loop runs)")
     p.add_argument("--frames", default="", help="save a side view (PNG) after each phase into this folder")
     p = sub.add_parser("run", help=_help("run"))
     p.add_argument("--policy", default="centroid", help="registered name or package.module:Class")

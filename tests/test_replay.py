@@ -53,3 +53,16 @@ def test_replay_through_the_cli_and_its_refusals(small_run, capsys):
     assert f'--grasp "{grasp_line(t["image_grasp"])}"' in out and "field for field" in out
     with pytest.raises(BenchError, match="no trial"):
         replay_trial(small_run, "no_such_object", 0)
+
+
+def test_a_closed_loop_trial_replays_with_its_policy(tmp_path):
+    base = RunConfig()
+    cfg = replace(base, policy="centroid", objects="shapes", poses=1, limit=2, robot="floating",
+                  trial=replace(base.trial, replan_hz=10.0, nudge="push"))
+    run_benchmark(cfg, tmp_path, show_progress=False, save_observations=False)
+    trials = [t for t in _trials(tmp_path) if t.get("image_grasp")]
+    assert trials and any(t["replans"] > 0 for t in trials)
+    for t in trials:
+        out = replay_trial(tmp_path, t["object"], t["pose"])
+        assert out["differences"] == [], out["differences"]
+        assert out["replayed"]["replans"] == t["replans"] and out["replayed"]["world_grasp"] == t["world_grasp"]

@@ -5,9 +5,10 @@ A trial is a function of its run's config (config.json), its object and its scen
 of the grasp the policy returned, which its record keeps at full precision (`image_grasp`).
 So an open-loop trial replays without the policy: the recorded grasp is executed in the
 recorded scene with the run's robot, jaw, scene and trial settings, through `bench trial`'s
-own code, and every field of the new record is checked against the stored one. (In a
-closed-loop run, replan_hz > 0, the policy chose the final grasp during the approach: the
-record cannot replay it without the policy, and replay says so.)
+own code, and every field of the new record is checked against the stored one. In a
+closed-loop run (replan_hz > 0) the policy moved its grasp during the approach, so the
+trial is replayed as the run made it, policy and all (`--with-policy` does that for any run:
+a check that the policy itself is deterministic).
 """
 
 from __future__ import annotations
@@ -17,11 +18,14 @@ import json
 from dataclasses import asdict, replace
 from pathlib import Path
 
-from bench.commands.run import RunConfig
-from bench.commands.trial import run_given_grasp
+from bench.commands.run import RunConfig, run_one, single_thread_torch, trial_record
+from bench.commands.trial import phase_snapshots, run_given_grasp
 from bench.errors import BenchError
 from bench.execution.folder import config_from_doc, with_defaults
+from bench.objects.sets import find_object, resolve_set
+from bench.policy import load_policy
 from bench.results.runs import open_run
+from bench.sim.object_sim import ObjectSim
 from bench.sim.scene import PHYSICS_PROFILES
 
 # Record fields that say how the grasp reached the trial, not what the trial did: the grasp's
@@ -45,7 +49,23 @@ def _strip(value: object) -> object:
     return value
 
 
-def replay_trial(run_dir: Path, object_id: str, pose: int, frames: Path | None = None) -> dict:
+def _with_policy(cfg: RunConfig, object_id: str, pose: int, seed: int, frames: Path | None) -> dict:
+    """The trial re-run as `bench run` ran it: the same policy planning in the same scene."""
+    spec = find_object(resolve_set(cfg.objects, cfg.units), object_id)
+    sim = ObjectSim.open(spec, cfg.scene, replace(cfg.trial, robot=cfg.robot))
+    scene = sim.scene(seed)
+    policy = load_policy(cfg.policy, cfg.policy_options)
+    single_thread_torch()  # as a worker does: a network's sums depend on the thread count
+    env = sim.env()
+    result = run_one(env, scene, policy, seed, cfg.allow_mask, plan_time_limit_s=cfg.plan_time_limit_s,
+                     on_phase=phase_snapshots(env, frames) if frames is not None else None)
+    record = trial_record(cfg, spec, pose, seed, scene, result, sim.asset_hash)
+    del record["timings"]
+    return record
+
+
+def replay_trial(run_dir: Path, object_id: str, pose: int, frames: Path | None = None,
+                 with_policy: bool = False) -> dict:
     """Replay one trial; returns the grasp line, the new record, and the fields that differ
     from the stored record (none when the replay is exact)."""
     run = open_run(run_dir)
@@ -55,14 +75,14 @@ def replay_trial(run_dir: Path, object_id: str, pose: int, frames: Path | None =
     if not stored.get("image_grasp"):
         raise BenchError(f"{run_dir}: {object_id} pose {pose} executed no grasp ({stored.get('reason')}): nothing to replay")
     cfg = run_config(run.config)
-    if cfg.trial.replan_hz > 0:
-        raise BenchError(f"{run_dir}: a closed-loop run (replan_hz {cfg.trial.replan_hz:g}): the policy moved the grasp "
-                         "during the approach, so only `bench run` with the policy can replay it")
     line = grasp_line(stored["image_grasp"])
     trial = replace(cfg.trial, robot=cfg.robot)
-    replayed = run_given_grasp(cfg.objects, object_id, stored["scene_seed"], line, robot=cfg.robot,
-                               jaw_m=trial.gripper.jaw, scene_cfg=cfg.scene, trial_cfg=trial, frames=frames,
-                               units=cfg.units)
+    if with_policy or cfg.trial.replan_hz > 0:
+        replayed = _with_policy(cfg, object_id, int(pose), stored["scene_seed"], frames)
+    else:
+        replayed = run_given_grasp(cfg.objects, object_id, stored["scene_seed"], line, robot=cfg.robot,
+                                   jaw_m=trial.gripper.jaw, scene_cfg=cfg.scene, trial_cfg=trial, frames=frames,
+                                   units=cfg.units)
     fields = [k for k in replayed if k in stored and k not in NOT_REPLAYED and k not in ("object", "scene_seed", "robot")]
     differ = [k for k in fields if _strip(replayed[k]) != _strip(stored[k])]
     command = (f"bench trial --objects {cfg.objects} --object {object_id} --seed {stored['scene_seed']} "
@@ -75,7 +95,8 @@ def replay_trial(run_dir: Path, object_id: str, pose: int, frames: Path | None =
 
 def main(args: argparse.Namespace) -> int:
     """`bench replay`: exit 0 when the replay is the stored trial, 1 when a field differs."""
-    out = replay_trial(Path(args.run), args.object, args.pose, Path(args.frames) if args.frames else None)
+    out = replay_trial(Path(args.run), args.object, args.pose, Path(args.frames) if args.frames else None,
+                       with_policy=args.with_policy)
     r = out["replayed"]
     print(out["command"])
     print(f"{'success' if r['success'] else r['reason']}" + (f" ({r['detail']})" if r.get("detail") else ""))

@@ -63,9 +63,9 @@ class RunConfig:
 
 def run_one(env: TrialEnv, scene, policy, seed: int, allow_mask: bool,
             on_observation: Callable[[Observation], None] | None = None,
-            plan_time_limit_s: float = 0.0) -> TrialResult:
+            plan_time_limit_s: float = 0.0, on_phase: Callable[[str], None] | None = None) -> TrialResult:
     """Observe, plan and execute one trial; the policy's failures (an exception, or a plan
-    over `plan_time_limit_s`) are recorded, not raised."""
+    over `plan_time_limit_s`) are recorded, not raised. `on_phase(name)`: after each phase."""
     t0 = time.perf_counter()
     env.reset(scene)
     obs = env.observe()
@@ -76,7 +76,7 @@ def run_one(env: TrialEnv, scene, policy, seed: int, allow_mask: bool,
     if plan.error:
         return TrialResult(False, "policy_error", detail=plan.error, timings={"render": t_render, "plan": plan.seconds})
     replan = (lambda wrist: call_policy(policy, wrist.for_policy(allow_mask))) if env.cfg.replan_hz > 0 else None
-    result = env.execute(plan.grasps, obs, replan=replan)
+    result = env.execute(plan.grasps, obs, on_phase=on_phase, replan=replan)
     result.timings = {"render": round(t_render, 5), "plan": round(plan.seconds, 5), **result.timings}
     return result
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,7 +18,22 @@ from bench.sim.object_sim import ObjectSim
 from bench.sim.render import shared_renderer
 from bench.sim.robot.gripper import nearest_jaw_size
 from bench.sim.scene import SIDE_CAMERA, SceneConfig
-from bench.sim.trial import TrialConfig
+from bench.sim.trial import TrialConfig, TrialEnv
+
+
+def phase_snapshots(env: TrialEnv, frames: Path) -> Callable[[str], None]:
+    """An on_phase callback that saves a side view (PNG) of `env` into `frames` after each
+    phase; one is saved at once, before the trial ("start")."""
+    frames.mkdir(parents=True, exist_ok=True)
+    renderer = shared_renderer(480, 360)
+
+    def snap(name: str) -> None:
+        image = renderer.render(env.model, env.data, SIDE_CAMERA)[0]
+        cv2.imwrite(str(frames / f"{len(list(frames.glob('*.png'))):02d}_{name}.png"),
+                    cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+
+    snap("start")
+    return snap
 
 
 def run_given_grasp(set_name: str, object_id: str, seed: int, line: str, robot: str = "ur5",
@@ -38,15 +54,7 @@ def run_given_grasp(set_name: str, object_id: str, seed: int, line: str, robot: 
         jaw_m = nearest_jaw_size(rect.jaw, cam.K, cam.height - scene.object_pos[2])
     scene, obs = sim.observe(seed, jaw=jaw_m)
     env = sim.env(jaw_m)
-    on_phase = None
-    if frames is not None:
-        frames.mkdir(parents=True, exist_ok=True)
-        renderer = shared_renderer(480, 360)
-        snap = lambda name: cv2.imwrite(  # noqa: E731
-            str(frames / f"{len(list(frames.glob('*.png'))):02d}_{name}.png"),
-            cv2.cvtColor(renderer.render(env.model, env.data, SIDE_CAMERA)[0], cv2.COLOR_RGB2BGR))
-        snap("start")
-        on_phase = snap
+    on_phase = phase_snapshots(env, frames) if frames is not None else None
     result = env.execute([rect], obs, on_phase=on_phase)
     return {"object": object_id, "objects": set_name, "units": units, "friction": scene_cfg.physics.friction,
             "scene_seed": seed, "robot": robot, "jaw_m": jaw_m,

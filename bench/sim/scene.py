@@ -158,9 +158,9 @@ def base_spec(cfg: SceneConfig) -> mujoco.MjSpec:
 
     wb = spec.worldbody
     hx, hy = cfg.table_half_size
-    table = wb.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, cfg.table_thickness / 2],
-                        pos=[0, 0, -cfg.table_thickness / 2], rgba=[0.55, 0.5, 0.45, 1],
-                        contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY)
+    wb.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, cfg.table_thickness / 2],
+                pos=[0, 0, -cfg.table_thickness / 2], rgba=[0.55, 0.5, 0.45, 1],
+                contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY)
     wb.add_light(name="sun", pos=[0.3, -0.3, 1.5], dir=[-0.2, 0.2, -1], diffuse=[0.5, 0.5, 0.5], castshadow=False)
     # Camera frame: MuJoCo cameras look along their -z with +y up; identity orientation looks straight down.
     fovy = cam.fovy_deg
