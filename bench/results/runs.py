@@ -32,6 +32,10 @@ PER_OBJECT_CSV = "per_object.csv"
 OBSERVATIONS_DIR = "observations"  # <stem>.jpg: what the policy saw
 VIDEOS_DIR = "videos"  # <stem>.mp4: with --video
 CRASHED = "crashed"  # a unit's reason (bench run) or skipped value (bench dataset) when the harness failed it
+# A trial's failure reasons, in the protocol's order (bench.sim.trial). CRASHED: the worker
+# running it died or hung twice, or the harness raised: a harness fault, counted in no rate.
+FAILURE_REASONS = ("no_grasp", "unreachable", "collision", "empty", "slipped", "dropped", "missed_drop",
+                   "sim_error", "policy_error", CRASHED)
 
 
 def file_safe(object_id: str) -> str:

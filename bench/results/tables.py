@@ -18,7 +18,7 @@ from pathlib import Path
 
 from bench.errors import BenchError
 from bench.results.compare import compare_runs
-from bench.results.runs import SUMMARY_FILE, TRIALS_FILE, format_rate, read_json, read_trials
+from bench.results.runs import CRASHED, FAILURE_REASONS, SUMMARY_FILE, TRIALS_FILE, format_rate, read_json, read_trials
 from bench.stats import wilson_interval
 
 POLICIES = ("ddnet", "ddnet-no-orientation", "ddnet-no-centre", "ddnet-no-matching", "grconvnet", "ggcnn",
@@ -138,7 +138,25 @@ def perf_table(root: Path) -> str:
     return path.read_text() if path.is_file() else "(no perf/perf.md yet: run `make perf`)\n"
 
 
-TABLES = {"comparison": comparison_table, "ablation": ablation_table, "pairs": pairs_table, "perf": perf_table,
+def failure_table(root: Path) -> str:
+    """Every failure reason's share of the trials, per shipped policy on YCB (both robots),
+    and the scenes left out (never at rest) and crashed units, which no share counts."""
+    reasons = [r for r in FAILURE_REASONS if r != CRASHED]
+    rows = ["| policy | robot | trials | success | " + " | ".join(f"`{r}`" for r in reasons)
+            + " | scenes skipped (never at rest) | crashed |", "|---|---|---|---|" + "---|" * len(reasons) + "---|---|"]
+    for p in POLICIES:
+        for robot in ("ur5", "floating"):
+            s = _summary(root / f"{p}_ycb_{robot}")
+            if s is None or not s["trials"]:
+                continue
+            n, fails = s["trials"], s.get("failures", {})
+            shares = " | ".join(f"{100 * fails.get(r, 0) / n:.1f}%" if fails.get(r) else "-" for r in reasons)
+            rows.append(f"| `{p}` | {robot} | {n} | {100 * s['successes'] / n:.1f}% | {shares} | "
+                        f"{len(s.get('unsettled_scenes', []))} | {s.get('crashed', 0)} |")
+    return "\n".join(rows) + "\n"
+
+
+TABLES = {"comparison": comparison_table, "failures": failure_table, "ablation": ablation_table, "pairs": pairs_table, "perf": perf_table,
           "closed-loop": closed_loop_table}
 
 

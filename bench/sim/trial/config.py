@@ -8,13 +8,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from bench.grasp import WorldGrasp, WorldGraspConfig
+from bench.results.runs import FAILURE_REASONS  # noqa: F401  (the trial's reasons; defined with the records)
 from bench.sim.robot.gripper import GripperConfig
-
-# "crashed": the worker running the trial died or hung twice, or the harness raised
-# (bench.execution): a harness fault, recorded with its cause but counted in no rate.
-FAILURE_REASONS = ("no_grasp", "unreachable", "collision", "empty", "slipped", "dropped", "missed_drop",
-                   "sim_error", "policy_error", "crashed")
-
 
 # Where held objects are put down: the one farther from where the object lay is used, so
 # every trial carries the object at least 30 cm (the object settles within the camera's view,
