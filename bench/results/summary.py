@@ -103,6 +103,12 @@ def write_tables(summary: dict, out: Path) -> str:
     lines += ["", f"**Overall: {format_rate(summary['successes'], summary['trials'], summary['ci95'])}**", ""]
     if summary.get("failures"):
         lines.append("Failures: " + ", ".join(f"{r} {c}" for r, c in summary["failures"].items()))
+    if summary.get("unsettled_scenes"):
+        lines.append(f"Scenes left out, never at rest (not counted): {len(summary['unsettled_scenes'])} "
+                     "(listed in summary.json's unsettled_scenes)")
+    if summary.get("openings_over_stroke"):
+        lines.append(f"Executed grasps wider than the gripper's stroke (opened to the stroke): "
+                     f"{summary['openings_over_stroke']}")
     if summary.get("crashed"):
         units = ", ".join(f"{c['object']} {c.get('pose', c.get('image', ''))}".strip()
                           for c in summary.get("crashed_units", []))
