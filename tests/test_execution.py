@@ -71,10 +71,7 @@ def test_one_worker_two_workers_and_in_process_write_the_same_files(in_process, 
     assert len(lines) == 6 and all("timings" in json.loads(x) for x in lines)
 
 
-def test_ray_writes_the_same_files(in_process, tmp_path):
-    pytest.importorskip("ray")
-    run_benchmark(SMALL, tmp_path / "ray", show_progress=False, execution=ExecConfig(workers=2, backend="ray"))
-    assert _files(tmp_path / "ray") == _files(in_process)
+# Ray gives the same files too: tests/test_first_run.py (on a cold cache, through the CLI).
 
 
 def _trials(out: Path) -> list[dict]:

@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 import trimesh
 
+from bench.cli import main
 from bench.sim.scene import scene_seed
 
 BAD_POLICY = '''
@@ -105,22 +106,19 @@ def test_a_damaged_cache_is_rebuilt_and_gives_the_same_trials(first_run, meshes,
     out, cache = first_run
     kinds = {p.relative_to(cache).parts[0] for p in cache.rglob("*") if p.is_file() and not p.name.endswith(".lock")}
     assert kinds == {"coacd", "meshes", "models", "scenes"}  # every kind of entry is damaged below
+    models = sorted(cache.rglob("*.mjb"))
+    foreign = models[1].read_bytes()
     damaged = _damage(cache)
+    models[0].write_bytes(foreign)  # and one holds another entry's (whole) file: not its own, so not used
     again = tmp_path / "again"
     r = _cli("run", *RUN, "--objects", str(meshes), "--out", str(again), cache=cache)
     assert r.returncode == 0, r.stderr
     assert "Traceback" not in r.stderr
-    assert r.stderr.count("rebuilding it") == damaged
+    assert r.stderr.count("rebuilding it") == damaged and "another entry's file" in r.stderr
     assert (again / "trials.jsonl").read_bytes() == (out / "trials.jsonl").read_bytes()
-    # a foreign file in an entry's place (here: another entry's) is not used either
-    entries = sorted(p for p in cache.rglob("*.mjb"))
-    entries[0].write_bytes(entries[1].read_bytes())
-    r = _cli("run", *RUN, "--objects", str(meshes), "--out", str(tmp_path / "third"), cache=cache)
-    assert r.returncode == 0 and "another entry's file" in r.stderr, r.stderr
-    assert (tmp_path / "third" / "trials.jsonl").read_bytes() == (out / "trials.jsonl").read_bytes()
 
 
-def test_a_worker_killed_by_its_policy_is_a_harness_fault_not_a_failure(first_run, meshes, tmp_path):
+def test_a_worker_killed_by_its_policy_is_a_harness_fault_not_a_failure(first_run, meshes, tmp_path, capsys):
     out, _ = first_run
     (tmp_path / "segfault_policy.py").write_text(BAD_POLICY)
     victim = ("box.stl", 1)
@@ -142,13 +140,12 @@ def test_a_worker_killed_by_its_policy_is_a_harness_fault_not_a_failure(first_ru
     assert summary["trials"] == 3 and summary["crashed"] == 1 and "crashed" not in summary["failures"]
     assert summary["successes"] == sum(t["success"] for t in trials)
     assert summary["per_object"]["box.stl"]["trials"] == 1
-    # gate and compare refuse it, unless told to leave the crashed scene out
+    # gate and compare (they read files only: run here, through the same main()) refuse it,
+    # unless told to leave the crashed scene out
     for verb in (["gate", str(bad), "--baseline", str(out)], ["compare", str(bad), str(out)]):
-        r = _cli(*verb, cache=tmp_path / "cache")
-        assert r.returncode == 2 and "--allow-crashed" in r.stderr and "Traceback" not in r.stderr, r.stderr
-        r = _cli(*verb, "--allow-crashed", cache=tmp_path / "cache")
-        assert r.returncode == 0, r.stderr
-        assert ("same 3 scenes" if verb[0] == "gate" else "3 paired trials") in r.stdout, r.stdout
+        assert main(verb) == 2 and "--allow-crashed" in capsys.readouterr().err
+        assert main([*verb, "--allow-crashed"]) == 0
+        assert ("same 3 scenes" if verb[0] == "gate" else "3 paired trials") in capsys.readouterr().out
 
 
 def test_own_meshes_on_a_cold_cache_label_and_evaluate(meshes, tmp_path):
@@ -169,13 +166,20 @@ def test_own_meshes_on_a_cold_cache_label_and_evaluate(meshes, tmp_path):
     assert json.loads((tmp_path / "rect" / "summary.json").read_text())["crashed"] == 0
 
 
-def test_ray_workers_decompose_new_meshes_on_a_cold_cache(first_run, meshes, tmp_path):
+def _result_files(out: Path) -> dict[str, bytes]:
+    names = ["trials.jsonl", "summary.json", "per_object.md", "per_object.csv", "config.json"]
+    files = {n: (out / n).read_bytes() for n in names}
+    files.update({f"observations/{p.name}": p.read_bytes() for p in sorted((out / "observations").iterdir())})
+    return files
+
+
+def test_ray_workers_decompose_new_meshes_on_a_cold_cache_and_write_the_same_files(first_run, meshes, tmp_path):
     pytest.importorskip("ray")
     out, _ = first_run
     r = _cli("run", *RUN, "--objects", str(meshes), "--out", str(tmp_path / "ray"), "--backend", "ray",
              cache=tmp_path / "cache")
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / "ray" / "trials.jsonl").read_bytes() == (out / "trials.jsonl").read_bytes()
+    assert _result_files(tmp_path / "ray") == _result_files(out)
 
 
 def test_bench_assets_decomposes_in_workers_and_once_per_mesh(meshes, tmp_path, monkeypatch):
