@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from bench.camera import JAW_M
+from bench.camera import JAW_M, MAX_OPENING_M
 from bench.grasp import Rectangle
 from bench.policy import PolicyInput
-from policies.common import GRIPPER_MAX_OPENING_M, extent_along, metres_to_px, object_mask
+from policies.common import extent_along, metres_to_px, object_mask
 
 
 class RandomAntipodal:
@@ -29,7 +29,7 @@ class RandomAntipodal:
         theta = float(self.rng.uniform(-90, 90))
         centre = np.array([xs[i], ys[i]], float)
         d = np.array([np.cos(np.radians(theta)), np.sin(np.radians(theta))])
-        max_px = int(metres_to_px(GRIPPER_MAX_OPENING_M, obs))
+        max_px = int(metres_to_px(MAX_OPENING_M, obs))
         neg, pos = extent_along(mask, centre, d, max_px)
         mid = centre + d * (pos - neg) / 2
         return [Rectangle(float(mid[0]), float(mid[1]), theta, neg + pos + 4, metres_to_px(JAW_M, obs))]
@@ -48,7 +48,7 @@ class MaskCentroid:
         _, vecs = np.linalg.eigh(pts @ pts.T / len(xs))
         minor = vecs[:, 0]
         theta = float(np.degrees(np.arctan2(minor[1], minor[0])))
-        max_px = int(metres_to_px(GRIPPER_MAX_OPENING_M, obs))
+        max_px = int(metres_to_px(MAX_OPENING_M, obs))
         neg, pos = extent_along(mask, centre, minor, max_px)
         mid = centre + minor * (pos - neg) / 2
         return [Rectangle(float(mid[0]), float(mid[1]), theta, neg + pos + 4, metres_to_px(JAW_M, obs))]

@@ -5,12 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from bench import camera
-from bench.camera import JAW_M, MAX_OPENING_M  # noqa: F401  (the policies' jaw and stroke)
 from bench.policy import PolicyInput
-
-# The gripper's stroke: the learned policies drop grasps wider than this, since no finger
-# setting can straddle them.
-GRIPPER_MAX_OPENING_M = MAX_OPENING_M
 
 
 def object_mask(obs: PolicyInput, min_height: float = 0.003) -> np.ndarray:

@@ -116,11 +116,12 @@ def test_labelled_width_loss_ignores_the_background() -> None:
 
 def test_rect_policy_can_drop_grasps_wider_than_the_stroke(monkeypatch) -> None:
     pytest.importorskip("torch")
+    from bench.camera import MAX_OPENING_M
     from bench.policy import PolicyInput, load_policy
-    from policies.common import GRIPPER_MAX_OPENING_M, metres_to_px
+    from policies.common import metres_to_px
     from policies.rectangle import policy as rect_policy
 
-    policy = load_policy("ggcnn", {"max_opening_m": str(GRIPPER_MAX_OPENING_M)})
+    policy = load_policy("ggcnn", {"max_opening_m": str(MAX_OPENING_M)})
     depth = np.full((320, 320), 0.7, np.float32)
     K = np.array([[386.0, 0, 159.5], [0, 386.0, 159.5], [0, 0, 1]])
     obs = PolicyInput(rgb=np.zeros((320, 320, 3), np.uint8), depth=depth, mask=None, K=K, cam_pose=np.eye(4))
@@ -129,5 +130,5 @@ def test_rect_policy_can_drop_grasps_wider_than_the_stroke(monkeypatch) -> None:
     monkeypatch.setattr(rect_policy, "decode_rect_maps", lambda *a, **k: [wide, narrow])
     got = policy.plan(obs)
     assert len(got) == 1 and got[0].score == 0.5
-    assert got[0].opening <= metres_to_px(GRIPPER_MAX_OPENING_M, obs)
+    assert got[0].opening <= metres_to_px(MAX_OPENING_M, obs)
     assert len(load_policy("ggcnn").plan(obs)) == 2  # the default keeps both, as the papers' decoders

@@ -52,8 +52,9 @@ def run_given_grasp(set_name: str, object_id: str, seed: int, line: str, robot: 
     cam = scene_cfg.camera
     if jaw_m is None:  # the line's jaw (pixels) picks the nearest of Jacquard's jaw sizes
         jaw_m = nearest_jaw_size(rect.jaw, cam.K, cam.height - scene.object_pos[2])
-    scene, obs = sim.observe(seed, jaw=jaw_m)
     env = sim.env(jaw_m)
+    env.reset(scene)
+    obs = env.observe()
     on_phase = phase_snapshots(env, frames) if frames is not None else None
     result = env.execute([rect], obs, on_phase=on_phase)
     return {"object": object_id, "objects": set_name, "units": units, "friction": scene_cfg.physics.friction,

@@ -6,12 +6,12 @@ validation. In the object-wise split no object has images on both sides.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from bench.errors import BenchError
+from bench.results.runs import read_json
 
 
 def split_ids(ids: list[str], seed: int, test_fraction: float = 0.2, val_fraction: float = 0.1) -> dict[str, list[str]]:
@@ -47,10 +47,7 @@ def read_splits(folder: Path) -> dict:
     path = Path(folder) / SPLITS_FILE
     if not path.is_file():
         raise BenchError(f"{folder}: no {SPLITS_FILE}")
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError:
-        raise BenchError(f"{path}: not valid JSON") from None
+    return read_json(path)
 
 
 def split_members(splits: dict, kind: str, what: str, name: str, source: Path) -> set[str]:

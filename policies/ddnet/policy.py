@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from bench.camera import MAX_OPENING_M  # the stroke: no finger setting straddles a wider grasp
 from bench.errors import BenchError
 from bench.grasp import DoubleDot
 from bench.policy import PolicyInput
-from policies.common import GRIPPER_MAX_OPENING_M, metres_to_px
+from policies.common import metres_to_px
 from policies.ddnet.decode import DecodeConfig, decode
 from policies.ddnet.model import STRIDE, DDNetModel, ModelConfig
 from policies.training.views import apply_points, invert, network_input, scale_of, view_matrix
@@ -79,7 +80,7 @@ class DDNet:
         t1 = time.perf_counter()
         plans = []
         for i, (obs, M) in enumerate(zip(inputs, views)):
-            max_px = metres_to_px(GRIPPER_MAX_OPENING_M, obs) * scale_of(M)
+            max_px = metres_to_px(MAX_OPENING_M, obs) * scale_of(M)
             pairs = decode({k: v[i:i + 1] for k, v in out.items()}, STRIDE, max_px, self.decode_cfg)
             Minv = invert(M)
             p1, p2 = apply_points(Minv, pairs.p1), apply_points(Minv, pairs.p2)
