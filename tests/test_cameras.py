@@ -74,15 +74,37 @@ def test_the_wrist_view_is_resampled_to_the_fixed_cameras_scale():
     assert len(side) == pytest.approx(40 * 0.5 / 0.7, abs=1.5)
 
 
-def test_random_appearance_changes_colours_only():
+def test_random_appearance_changes_colours_and_textures_only():
     spec = find_object(resolve_set("shapes"), "cube_5")
     views = {}
     for appearance in ("plain", "random"):
         sim = ObjectSim.open(spec, SceneConfig(appearance=appearance), TrialConfig(robot="floating"))
-        views[appearance] = [sim.observe(seed)[1] for seed in (0, 1)]
+        views[appearance] = [sim.observe(seed)[1] for seed in range(4)]
+        # Rendered again after the other scenes: a scene's look is its own, not what came before.
+        assert np.array_equal(sim.observe(0)[1].rgb, views[appearance][0].rgb)
     plain, rand = views["plain"], views["random"]
     for p, r in zip(plain, rand):
         assert np.array_equal(p.depth, r.depth) and np.array_equal(p.mask, r.mask)  # the same scene
         assert not np.array_equal(p.rgb, r.rgb)
     assert not np.array_equal(rand[0].rgb[0, 0], rand[1].rgb[0, 0])  # each scene its own table colour
     assert np.array_equal(plain[0].rgb[0, 0], plain[1].rgb[0, 0])
+
+    def table_edges(obs) -> float:
+        """The share of table pixels on an edge of the picture: 0 for a flat colour under smooth light."""
+        import cv2
+
+        grey = cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+        table = cv2.erode((~obs.mask).astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+        return float((np.abs(cv2.Laplacian(grey, cv2.CV_32F)) > 8)[table].mean())
+
+    assert max(table_edges(o) for o in plain) < 0.001
+    assert max(table_edges(o) for o in rand) > 0.01  # a pattern on at least one of the tables
+
+
+def test_plain_appearance_adds_no_textures():
+    from bench.sim.scene import build_scene_model
+
+    obj = ObjectSim.open(find_object(resolve_set("shapes"), "cube_5"), SceneConfig(),
+                         TrialConfig(robot="floating")).obj
+    assert build_scene_model(obj, SceneConfig())[1].ntex == 0
+    assert build_scene_model(obj, SceneConfig(appearance="random"))[1].ntex == 2

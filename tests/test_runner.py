@@ -126,7 +126,7 @@ def test_a_run_can_be_extended_in_place(tmp_path):
     small = RunConfig(policy="centroid", objects="shapes", poses=1, limit=2, robot="floating")
     run_benchmark(small, tmp_path / "r", show_progress=False)
     bigger = run_benchmark(RunConfig(**{**small.__dict__, "poses": 2, "limit": 3}), tmp_path / "r", show_progress=False)
-    fresh = run_benchmark(RunConfig(**{**small.__dict__, "poses": 2, "limit": 3}), tmp_path / "f", show_progress=False)
+    run_benchmark(RunConfig(**{**small.__dict__, "poses": 2, "limit": 3}), tmp_path / "f", show_progress=False)
     assert bigger["trials"] == 6
     assert sorted(map(json.dumps, _strip_timings(tmp_path / "r" / "trials.jsonl"))) == \
         sorted(map(json.dumps, _strip_timings(tmp_path / "f" / "trials.jsonl")))

@@ -79,21 +79,22 @@ def add_physics_arguments(p: argparse.ArgumentParser) -> None:
 def add_physics(p: argparse.ArgumentParser, of_dataset: bool = False) -> None:
     """--friction, --physics and --camera; `of_dataset`: physics defaults to what the dataset was made with."""
     from bench.camera import CAMERAS, DEFAULT_CAMERA
+    from bench.sim.appearance import APPEARANCES
     from bench.sim.physics import DEFAULT_PHYSICS, PHYSICS_PROFILES
 
     if not of_dataset:
         p.add_argument("--camera", default=DEFAULT_CAMERA, choices=list(CAMERAS),
                        help="camera profile: graspbench (default, 320 px from 0.7 m), jacquard (Jacquard's 1024 px "
                             "from 1.5 m), realsense-d435 (848 x 480 depth stream from 0.5 m); README, Scenes")
-        p.add_argument("--appearance", default="plain", choices=["plain", "random"],
-                       help="colours: plain (default: each object one colour from its id, a beige table) or random "
-                            "(object and table colours drawn from each scene's seed, to check an RGB policy's "
-                            "reliance on colour)")
+        p.add_argument("--appearance", default="plain", choices=list(APPEARANCES),
+                       help="looks: plain (default: each object one colour from its id, a beige table) or random "
+                            "(object and table colours and textures drawn from each scene's seed, to check an RGB "
+                            "policy's reliance on them)")
     p.add_argument("--friction", type=float, default=None,
                    help="set every sliding coefficient of the --physics profile to this (default: the profile's own)")
     p.add_argument("--physics", default=None if of_dataset else DEFAULT_PHYSICS, choices=list(PHYSICS_PROFILES),
-                   help="contact profile: padded (default: a 2F-140's rubber pads with torsional friction, a plastic "
-                        "table), jacquard-sgt (one friction of 0.25 everywhere, as Jacquard's pybullet defaults), "
+                   help="contact profile: padded (default: silicone finger pads, friction 0.3 with torsional friction, a "
+                        "plastic table), jacquard-sgt (one friction of 0.25 everywhere, as Jacquard's pybullet defaults), "
                         "mujoco-defaults (padded friction, MuJoCo's solver defaults); see README, Scenes")
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import colorsys
 import json
 from pathlib import Path
 
@@ -11,8 +10,9 @@ import mujoco
 import numpy as np
 
 from bench.policy import Observation
+from bench.sim.appearance import apply_appearance
 from bench.sim.render import shared_renderer
-from bench.sim.scene import CAMERA, TABLE_RGBA, Scene, SceneConfig, object_geom_ids, object_qpos_adr
+from bench.sim.scene import CAMERA, Scene, SceneConfig, object_geom_ids, object_qpos_adr
 
 
 def place_object(model: mujoco.MjModel, data: mujoco.MjData, scene: Scene) -> None:
@@ -21,22 +21,6 @@ def place_object(model: mujoco.MjModel, data: mujoco.MjData, scene: Scene) -> No
     data.qpos[adr + 3:adr + 7] = scene.object_quat
     apply_appearance(model, scene)
     mujoco.mj_forward(model, data)
-
-
-def apply_appearance(model: mujoco.MjModel, scene: Scene) -> None:
-    """The object's and the table's colours for this scene (SceneConfig.appearance): plain, the
-    object's own hashed colour on the beige table; random, both drawn from the scene's seed
-    (hue, saturation and brightness of each), so an RGB policy can be checked for relying on
-    colour. Rendering only: no physical number changes."""
-    obj = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "object_visual")
-    table = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "table")
-    if scene.config.appearance == "random":
-        rng = np.random.default_rng([scene.seed, 0xC010])
-        model.geom_rgba[obj] = (*colorsys.hsv_to_rgb(rng.uniform(), rng.uniform(0.2, 1.0), rng.uniform(0.25, 1.0)), 1.0)
-        model.geom_rgba[table] = (*colorsys.hsv_to_rgb(rng.uniform(), rng.uniform(0.0, 0.6), rng.uniform(0.2, 0.95)), 1.0)
-    else:
-        model.geom_rgba[obj] = scene.obj.rgba
-        model.geom_rgba[table] = TABLE_RGBA
 
 
 # Geom group that the renderer never draws (bench.sim.render.VISUAL_GROUPS leaves it out).

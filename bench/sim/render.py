@@ -9,6 +9,7 @@ Depth and ids are read in the same flat-shaded segmentation pass, so they agree 
 from __future__ import annotations
 
 import os
+import zlib
 
 import mujoco
 import numpy as np
@@ -47,6 +48,7 @@ class Renderer:
         self._model: mujoco.MjModel | None = None
         self._ctx = None
         self._scene = None
+        self._texture_crc = 0
         self._opt = mujoco.MjvOption()
         for g in range(len(self._opt.geomgroup)):
             self._opt.geomgroup[g] = 1 if g in VISUAL_GROUPS else 0
@@ -68,11 +70,26 @@ class Renderer:
         self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
         self._scene = mujoco.MjvScene(model, maxgeom=4000)
         self._model = model
+        self._texture_crc = self._texture_checksum(model)  # the context holds the textures as they are now
+
+    @staticmethod
+    def _texture_checksum(model: mujoco.MjModel) -> int:
+        return zlib.crc32(model.tex_data) if model.ntex else 0
+
+    def _sync_textures(self, model: mujoco.MjModel) -> None:
+        """Upload textures that changed since they were uploaded (bench.sim.appearance writes
+        them per scene into a model the context already holds)."""
+        crc = self._texture_checksum(model)
+        if crc != self._texture_crc:
+            for tex in range(model.ntex):
+                mujoco.mjr_uploadTexture(model, self._ctx, tex)
+            self._texture_crc = crc
 
     def render(self, model: mujoco.MjModel, data: mujoco.MjData, camera: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Returns rgb (H, W, 3) uint8, depth (H, W) float32 metres, geom id (H, W) int32 (-1: none)."""
         self._bind(model)
         self._gl.make_current()
+        self._sync_textures(model)
         self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._cam.fixedcamid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
         scn = self._scene

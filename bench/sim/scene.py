@@ -52,6 +52,7 @@ import numpy as np
 from bench.camera import CameraConfig
 from bench.errors import BenchError
 from bench.provenance import object_hash
+from bench.sim.appearance import TABLE_RGBA, add_appearance_assets
 from bench.sim.model_cache import compile_cached
 from bench.sim.physics import PAD_TORSION_ARM, PhysicsConfig
 
@@ -61,8 +62,6 @@ class UnsettledScene(BenchError):
 from bench.objects.asset import SimObject
 
 OBJECT_BODY = "object"
-TABLE_RGBA = (0.55, 0.5, 0.45, 1.0)
-APPEARANCES = ("plain", "random")
 CAMERA = "top"
 SIDE_CAMERA = "side"  # for people: `bench trial --frames DIR`
 HULL_GROUP = 3
@@ -85,8 +84,8 @@ class SceneConfig:
     settle_tolerance: float = 0.0005  # m: no hull point moved more than this ...
     settle_hold: float = 0.25  # ... over this many seconds: at rest
     max_drop_attempts: int = 5  # drops (new orientations) before the scene is given up
-    # Colours (rendering only; bench.sim.observation.apply_appearance): "plain", each object one flat colour
-    # hashed from its id on a beige table; "random", object and table colours drawn from the scene's seed.
+    # Colours and textures (rendering only; bench.sim.appearance): "plain", each object one flat colour
+    # hashed from its id on a beige table; "random", object and table colours and textures drawn from the scene's seed.
     appearance: str = "plain"
 
 
@@ -298,9 +297,16 @@ def scene_model_inputs(obj: SimObject, cfg: SceneConfig) -> list:
     return ["scene", object_hash(obj), obj.spec.id, asdict(cfg)]
 
 
-def build_scene_model(obj: SimObject, cfg: SceneConfig) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
+def scene_spec(obj: SimObject, cfg: SceneConfig) -> mujoco.MjSpec:
+    """The table, the camera and the object, looking as cfg.appearance says: what every model is built on."""
     spec = base_spec(cfg)
     add_object(spec, obj, cfg.physics)
+    add_appearance_assets(spec, cfg.appearance, object_geom="object_visual", table_geom="table")
+    return spec
+
+
+def build_scene_model(obj: SimObject, cfg: SceneConfig) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
+    spec = scene_spec(obj, cfg)
     try:
         model = compile_cached(spec, scene_model_inputs(obj, cfg))
     except Exception as exc:

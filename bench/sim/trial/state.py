@@ -26,12 +26,11 @@ from bench.sim.scene import (
     RestTest,
     Scene,
     SceneConfig,
-    add_object,
     apply_contact_settings,
-    base_spec,
     build_scene_model,
     object_geom_ids,
     object_qpos_adr,
+    scene_spec,
     warnings_raised,
 )
 from bench.sim.trial.config import Goal, TrialConfig, TrialFailure
@@ -47,8 +46,7 @@ class TrialState:
         """`alone_model`: build_scene_model(obj, scene_cfg)'s model, when the caller has it
         (one compile less per object)."""
         self.obj, self.scene_cfg, self.cfg = obj, scene_cfg, trial_cfg
-        spec = base_spec(scene_cfg)
-        add_object(spec, obj, scene_cfg.physics)
+        spec = scene_spec(obj, scene_cfg)
         self.robot: Robot = make_robot(trial_cfg.robot)
         self.robot.build(spec, trial_cfg.gripper)
         apply_contact_settings(spec, scene_cfg.physics)
