@@ -156,7 +156,7 @@ perf-judge: setup
 	$(BIN)/python -m bench.results.tables --readme README.md
 
 # A published GR-ConvNet checkpoint on YCB beside the shipped grconvnet and the centroid (README, "Evaluate
-# your own model"): make byo-results CKPT=path/to/epoch_30_iou_0.97
+# your own model"): make byo-results CKPT=path/to/epoch_30_iou_0.97 [JACQUARD=path/to/jacquard-samples]
 byo-results: setup
 	@test -n "$(CKPT)" || (echo "give the checkpoint: make byo-results CKPT=FILE"; exit 2)
 	$(BIN)/bench import-weights grconvnet $(CKPT) --out results/byo-weights
@@ -167,6 +167,12 @@ byo-results: setup
 	    --camera jacquard --out $(B)/byo/grconvnet-public_ycb_$${r}_jacquard-camera || exit 1; \
 	  for p in grconvnet centroid; do $(BIN)/bench run --policy $$p --objects ycb --robot $$r --poses 2 --camera jacquard \
 	    --out $(B)/byo/$${p}_ycb_$${r}_jacquard-camera || exit 1; done; done
+	@# Real Jacquard images, when given (JACQUARD=folder of Jacquard object folders), under both intrinsics.
+	if [ -n "$(JACQUARD)" ]; then for cam in jacquard graspbench; do \
+	  $(BIN)/bench eval-rect --policy grconvnet --policy-opt weights=results/byo-weights --data $(JACQUARD) --split all \
+	    --camera $$cam --out $(B)/byo/rect_grconvnet-public_jacquard-samples_$${cam}-camera || exit 1; \
+	  for p in grconvnet centroid; do $(BIN)/bench eval-rect --policy $$p --data $(JACQUARD) --split all --camera $$cam \
+	    --out $(B)/byo/rect_$${p}_jacquard-samples_$${cam}-camera || exit 1; done; done; fi
 	$(BIN)/python -m bench.results.tables --readme README.md
 
 perf-dataset: setup

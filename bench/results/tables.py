@@ -189,6 +189,30 @@ def byo_table(root: Path) -> str:
     return "\n".join(rows) + "\n"
 
 
+def byo_rect_table(root: Path) -> str:
+    """The same three on the real Jacquard sample images (rectangle metric; root/byo/rect_*_jacquard-samples_*),
+    under each camera's intrinsics, paired by image against the imported checkpoint."""
+    rows = ["| intrinsics | imported checkpoint | shipped `grconvnet` (p; its-only:imported-only) | "
+            "`centroid` (p; its-only:imported-only) |", "|---|---|---|---|"]
+    for camera in ("jacquard", "graspbench"):
+        def folder(policy: str) -> Path:
+            return root / "byo" / f"rect_{policy}_jacquard-samples_{camera}-camera"
+
+        s_pub = _summary(folder("grconvnet-public"))
+        if s_pub is None:
+            continue
+        cells = []
+        for other in ("grconvnet", "centroid"):
+            if _summary(folder(other)) is None:
+                cells.append("-")
+                continue
+            cmp = compare_runs(folder(other), folder("grconvnet-public"), allow_partial=True)
+            t = cmp["table"]
+            cells.append(f"{cmp['a']['successes']}/{cmp['n']} (p = {cmp['p_value']:.2g}, {t['a_only']}:{t['b_only']})")
+        rows.append(f"| `{camera}` | {s_pub['successes']}/{s_pub['trials']} | {cells[0]} | {cells[1]} |")
+    return "\n".join(rows) + "\n"
+
+
 def perf_before_table(root: Path) -> str:
     """`make perf`'s table as it was before the squeeze's shorter step (root/perf/perf_before.md, kept)."""
     path = root / "perf" / "perf_before.md"
@@ -227,7 +251,8 @@ def judge_cases_table(root: Path) -> str:
 
 TABLES = {"comparison": comparison_table, "failures": failure_table, "ablation": ablation_table, "pairs": pairs_table, "perf": perf_table,
           "closed-loop": closed_loop_table, "judge-cases": judge_cases_table,
-          "sensitivity": sensitivity_table, "perf-before": perf_before_table, "byo": byo_table}
+          "sensitivity": sensitivity_table, "perf-before": perf_before_table, "byo": byo_table,
+          "byo-rect": byo_rect_table}
 
 
 def fill_markers(text: str, root: Path) -> str:
