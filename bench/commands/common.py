@@ -44,7 +44,8 @@ def add_units(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--units", default=None, choices=UNIT_CHOICES,
                    help="a folder's units (m, cm, mm, in keep its size) or sizing profile (jacquard: longest side "
-                        "8-90 cm, the default for folders; graspable: 8-30 cm); default: the folder's graspbench.toml")
+                        "8-90 cm, the default for folders and the household set; graspable: 8-30 cm); default: the "
+                        "folder's graspbench.toml")
 
 
 def add_execution(p: argparse.ArgumentParser) -> None:

@@ -11,6 +11,8 @@ import trimesh
 
 from bench.errors import MeshError
 from bench.objects.decompose import DecompConfig, Decomposition, decompose
+from bench.objects.household import KINDS as HOUSEHOLD_KINDS
+from bench.objects.household import household_pieces
 from bench.objects.mesh_cache import load_mesh_cached
 from bench.objects.normalize import (
     SIZING_PROFILES,
@@ -71,6 +73,12 @@ def _load(spec: ObjectSpec):
             raise MeshError(spec.source, "unknown procedural shape")
         mesh = SHAPES[name]()
         return mesh, None, []
+    if spec.source.startswith("household:"):
+        try:
+            pieces = household_pieces(spec.source.split(":", 1)[1])
+        except KeyError:
+            raise MeshError(spec.source, "unknown household object (kinds: " + ", ".join(HOUSEHOLD_KINDS) + ")") from None
+        return trimesh.util.concatenate(pieces), pieces, []
     loaded = load_mesh_cached(spec.source, scale=spec.scale, split_pieces=spec.convex_pieces)
     return loaded.mesh, loaded.pieces, loaded.repairs
 

@@ -1,7 +1,7 @@
 """Object sets: a plain-dict registry of named sets, plus any directory of meshes.
 
 Units. The registered sets have known units (ycb: metres; random: x0.015, as its URDFs say;
-shapes: metres). A folder's units come from `--units` (UNITS: m, cm, mm, in keep the size;
+shapes: metres), except household, which is sized by the `jacquard` profile like a unitless folder. A folder's units come from `--units` (UNITS: m, cm, mm, in keep the size;
 a SIZING_PROFILES name, `jacquard` or `graspable`, rescales), else from the folder's own
 declaration file, else the `jacquard` profile. The declaration, `graspbench.toml` at the
 folder's root (every key optional):
@@ -21,10 +21,11 @@ import importlib.util
 import os
 import tomllib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from bench.errors import BenchError
+from bench.objects.household import household_ids
 from bench.objects.mesh_io import MESH_EXTENSIONS
 from bench.objects.shapes import SHAPE_MASSES, SHAPES
 from bench.objects.units import SIZING_PROFILES, UNIT_CHOICES, UNITS
@@ -88,6 +89,11 @@ def shapes_set() -> list[ObjectSpec]:
                        mass_source="declared" if name in SHAPE_MASSES else "") for name in SHAPES]
 
 
+def household_set() -> list[ObjectSpec]:
+    # Proportions from the id, size by Jacquard's rule (bench.objects.household).
+    return [ObjectSpec("household", oid, f"household:{oid}", units="jacquard") for oid in household_ids()]
+
+
 def check_units(units: str, where: str) -> str:
     if units not in UNIT_CHOICES:
         raise BenchError(f"{where}: unknown units {units!r} (one of {', '.join(UNIT_CHOICES)})")
@@ -143,15 +149,26 @@ OBJECT_SETS: dict[str, Callable[[], list[ObjectSpec]]] = {
     "ycb": ycb_set,
     "random": random_set,
     "shapes": shapes_set,
+    "household": household_set,
 }
+
+
+# Registered sets that are sized by a profile (`--units jacquard|graspable` picks it).
+RESIZABLE_SETS = ("household",)
 
 
 def resolve_set(name_or_dir: str, units: str | None = None) -> list[ObjectSpec]:
     """A registered set by name (its units are known), or every mesh under a directory."""
     if name_or_dir in OBJECT_SETS:
-        if units is not None:
-            raise BenchError(f"--units applies to folders of meshes; the {name_or_dir} set's units are known")
-        return OBJECT_SETS[name_or_dir]()
+        specs = OBJECT_SETS[name_or_dir]()
+        if units is None:
+            return specs
+        if name_or_dir in RESIZABLE_SETS and units in SIZING_PROFILES:
+            return [replace(s, units=units) for s in specs]
+        if name_or_dir in RESIZABLE_SETS:
+            raise BenchError(f"--units for the {name_or_dir} set is a sizing profile ({', '.join(SIZING_PROFILES)}): "
+                             "its objects have no units of their own")
+        raise BenchError(f"--units applies to folders of meshes; the {name_or_dir} set's units are known")
     if os.path.isdir(name_or_dir):
         return directory_set(name_or_dir, units)
     raise BenchError(f"unknown object set '{name_or_dir}' (known: {', '.join(OBJECT_SETS)}, or a directory)")
