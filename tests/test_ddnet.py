@@ -96,6 +96,27 @@ def test_each_matching_step_removes_exactly_its_pairs() -> None:
     assert len(narrow.score) == 0  # every pair is wider than 29 px
 
 
+def test_the_fallback_answers_only_when_the_strict_grouping_cannot() -> None:
+    # Tips A, B face each other, but no centre candidate lies between them; C points away.
+    tips = Peaks(np.array([[0.0, 0.0], [30.0, 0.0], [15.0, 40.0]]), np.array([0.9, 0.8, 0.7]),
+                 np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]]))
+    far_centre = Peaks(np.array([[200.0, 200.0]]), np.array([0.9]), None)
+    cmap = np.zeros((20, 20))
+    cmap[0, 3] = 0.5  # the centre map at A-B's midpoint (15, 0) / stride 4
+    strict = group(tips, far_centre, cmap, 4, 1000, DecodeConfig())
+    assert len(strict.score) == 0  # the paper's grouping: no pair, no answer
+    loose = group(tips, far_centre, cmap, 4, 1000, DecodeConfig(fallback=True))
+    assert loose.stage == "orientation-only" and len(loose.score) == 1  # only A-B face each other
+    assert np.allclose(loose.score[0], 0.9 + 0.8 + 0.5)
+    facing_away = Peaks(tips.xy, tips.score, -tips.orient)  # no pair passes orientation matching either
+    anyway = group(facing_away, far_centre, cmap, 4, 1000, DecodeConfig(fallback=True))
+    assert anyway.stage == "any" and len(anyway.score) == 3 and np.all(np.diff(anyway.score) <= 0)
+    # When the strict grouping answers, the fallback changes nothing.
+    centre = Peaks(np.array([[15.0, 0.0]]), np.array([0.9]), None)
+    a, b = group(tips, centre, cmap, 4, 1000, DecodeConfig()), group(tips, centre, cmap, 4, 1000, DecodeConfig(fallback=True))
+    assert a.stage == b.stage == "matched" and np.array_equal(a.score, b.score) and np.array_equal(a.p1, b.p1)
+
+
 def make_box_dataset(root: Path, n_objects: int = 6, size: int = 96) -> Path:
     """Jacquard-layout images of one bright box each, labelled with a grasp across its width."""
     rng = np.random.default_rng(0)

@@ -11,6 +11,11 @@
 The paper gives no orientation threshold; 30 degrees is ours (an option). Centre candidates
 are the top-k centre peaks scoring at least `min_centre_score` (the paper takes top-k; a
 floor keeps near-zero peaks of an empty map from matching everything).
+
+Fallback (`fallback=True`, not the paper's): when steps 3-4 leave no pair, the best pairs that
+pass orientation matching alone are returned, else the best pairs of any fingertips within
+the opening limits, scored as step 6 with the centre map at the midpoint. The paper's strict
+grouping (`fallback=False`) answers nothing then, which the trial scores `no_grasp`.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ class DecodeConfig:
     min_centre_score: float = 0.1
     min_opening_px: float = 2.0
     max_grasps: int = 20
+    fallback: bool = False  # module docstring
 
 
 @dataclass
@@ -64,6 +70,7 @@ class Pairs:
     p1: np.ndarray  # (n, 2)
     p2: np.ndarray
     score: np.ndarray  # (n,)
+    stage: str = "matched"  # which pairs answered: matched | orientation-only | any (the fallback's)
 
 
 def group(tips: Peaks, centres: Peaks, centre_map: np.ndarray, stride: int, max_opening_px: float,
@@ -73,32 +80,40 @@ def group(tips: Peaks, centres: Peaks, centre_map: np.ndarray, stride: int, max_
     p1, p2 = tips.xy[i], tips.xy[j]
     span = p2 - p1
     dist = np.linalg.norm(span, axis=1)
-    keep = (dist >= cfg.min_opening_px) & (dist <= max_opening_px)
+    in_range = (dist >= cfg.min_opening_px) & (dist <= max_opening_px)
     unit = span / np.maximum(dist, 1e-9)[:, None]
+    oriented = np.ones(len(dist), bool)
     if cfg.orientation_matching and tips.orient is not None:
         cos_t = np.cos(np.radians(cfg.orientation_threshold_deg))
-        keep &= (np.sum(tips.orient[i] * unit, axis=1) >= cos_t) & (np.sum(tips.orient[j] * -unit, axis=1) >= cos_t)
+        oriented = (np.sum(tips.orient[i] * unit, axis=1) >= cos_t) & (np.sum(tips.orient[j] * -unit, axis=1) >= cos_t)
     mid = (p1 + p2) / 2
+    h, w = centre_map.shape
+    at_mid = centre_map[np.clip((mid[:, 1] / stride).astype(int), 0, h - 1),
+                        np.clip((mid[:, 0] / stride).astype(int), 0, w - 1)]
+    centred = np.ones(len(dist), bool)
+    centre_score = at_mid  # without centre matching no candidates are consulted: the map at the midpoint scores
     if cfg.centre_matching:
         valid = centres.score >= cfg.min_centre_score
         cxy, cs = centres.xy[valid], centres.score[valid]
         if len(cs) == 0:
-            keep &= False
+            centred = np.zeros(len(dist), bool)
             centre_score = np.zeros(len(dist))
         else:
             d = np.linalg.norm(mid[:, None, :] - cxy[None, :, :], axis=2)  # (pairs, centres)
             inside = d <= (cfg.centre_radius_fraction * dist)[:, None]
-            keep &= inside.any(axis=1)
+            centred = inside.any(axis=1)
             centre_score = np.where(inside, cs[None, :], 0.0).max(axis=1)
-    else:  # no centre candidates are consulted: the centre map at the midpoint still scores
-        h, w = centre_map.shape
-        cx = np.clip((mid[:, 0] / stride).astype(int), 0, w - 1)
-        cy = np.clip((mid[:, 1] / stride).astype(int), 0, h - 1)
-        centre_score = centre_map[cy, cx]
     score = tips.score[i] + tips.score[j] + centre_score
-    idx = np.flatnonzero(keep)
-    idx = idx[np.argsort(-score[idx], kind="stable")][: cfg.max_grasps]
-    return Pairs(p1[idx], p2[idx], score[idx])
+    stages = [("matched", in_range & oriented & centred, score)]
+    if cfg.fallback:
+        loose = tips.score[i] + tips.score[j] + at_mid
+        stages += [("orientation-only", in_range & oriented, loose), ("any", in_range, loose)]
+    for stage, keep, ranked_by in stages:
+        idx = np.flatnonzero(keep)
+        if len(idx):
+            idx = idx[np.argsort(-ranked_by[idx], kind="stable")][: cfg.max_grasps]
+            return Pairs(p1[idx], p2[idx], ranked_by[idx], stage)
+    return Pairs(p1[:0], p2[:0], score[:0])
 
 
 def decode(out: dict[str, torch.Tensor], stride: int, max_opening_px: float, cfg: DecodeConfig) -> Pairs:
