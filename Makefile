@@ -166,7 +166,9 @@ byo-results: setup
 	  $(BIN)/bench run --policy grconvnet --policy-opt weights=results/byo-weights --objects ycb --robot $$r --poses 2 \
 	    --camera jacquard --out $(B)/byo/grconvnet-public_ycb_$${r}_jacquard-camera || exit 1; \
 	  for p in grconvnet centroid; do $(BIN)/bench run --policy $$p --objects ycb --robot $$r --poses 2 --camera jacquard \
-	    --out $(B)/byo/$${p}_ycb_$${r}_jacquard-camera || exit 1; done; done
+	    --out $(B)/byo/$${p}_ycb_$${r}_jacquard-camera || exit 1; done; \
+	  $(BIN)/bench run --policy grconvnet --policy-opt weights=results/byo-weights --policy-opt width_scale=112 \
+	    --objects ycb --robot $$r --poses 5 --out $(B)/byo/grconvnet-public-w112_ycb_$$r || exit 1; done
 	@# Real Jacquard images, when given (JACQUARD=folder of Jacquard object folders), under both intrinsics.
 	if [ -n "$(JACQUARD)" ]; then for cam in jacquard graspbench; do \
 	  $(BIN)/bench eval-rect --policy grconvnet --policy-opt weights=results/byo-weights --data $(JACQUARD) --split all \

@@ -157,20 +157,20 @@ def failure_table(root: Path) -> str:
 
 
 def byo_table(root: Path) -> str:
-    """The published GR-ConvNet checkpoint (imported: root/byo/grconvnet-public_*) beside the shipped
-    grconvnet and the centroid on YCB, with each camera, paired against the imported one."""
+    """The published GR-ConvNet checkpoint (imported: root/byo/grconvnet-public*_*) beside the shipped
+    grconvnet and the centroid on YCB, with each camera and width scale, paired against the imported one."""
     def folder(policy: str, robot: str, camera: str) -> Path:
         suffix = "" if camera == "graspbench" else "_jacquard-camera"
-        if policy == "grconvnet-public" or camera != "graspbench":
+        if policy.startswith("grconvnet-public") or camera != "graspbench":
             return root / "byo" / f"{policy}_ycb_{robot}{suffix}"
         return root / f"{policy}_ycb_{robot}"
 
-    rows = ["| camera | robot | poses | imported checkpoint | shipped `grconvnet` (p; its-only:imported-only) | "
+    rows = ["| camera | width scale | robot | poses | imported checkpoint | shipped `grconvnet` (p; its-only:imported-only) | "
             "`centroid` (p; its-only:imported-only) |",
-            "|---|---|---|---|---|---|"]
-    for camera in ("graspbench", "jacquard"):
+            "|---|---|---|---|---|---|---|"]
+    for camera, width_scale, variant in (("graspbench", 150, ""), ("graspbench", 112, "-w112"), ("jacquard", 150, "")):
         for robot in ("ur5", "floating"):
-            pub = folder("grconvnet-public", robot, camera)
+            pub = folder(f"grconvnet-public{variant}", robot, camera)
             s_pub = _summary(pub)
             if s_pub is None:
                 continue
@@ -185,7 +185,7 @@ def byo_table(root: Path) -> str:
                 cells.append(f"{format_rate(cmp['a']['successes'], cmp['n'], cmp['a']['ci95'], label='')} "
                              f"(p = {cmp['p_value']:.2g}, {t['a_only']}:{t['b_only']})")
             poses = (s_pub.get("config") or {}).get("poses", "?")
-            rows.append(f"| `{camera}` | {robot} | {poses} | {_rate(s_pub)} | {cells[0]} | {cells[1]} |")
+            rows.append(f"| `{camera}` | {width_scale} | {robot} | {poses} | {_rate(s_pub)} | {cells[0]} | {cells[1]} |")
     return "\n".join(rows) + "\n"
 
 

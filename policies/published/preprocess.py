@@ -9,10 +9,11 @@ Defaults are what the authors' evaluation code does (GR-ConvNet: skumra/robotic-
 - channels: depth first, then R, G, B (their `np.concatenate((depth, rgb))`).
 - decoding: Gaussian smoothing (sigma 2 on quality and angle, 1 on width), local maxima at
   least 20 px apart above 0.2, width x `width_scale`.
-- width scale: 150 px = 1.0 in both codes' training targets and decoders. (The issue that
-  asked for this importer reports a published training script that divides by 112 while the
-  decoder multiplies by 150; we found 150 at both ends of the GR-ConvNet and GG-CNN code we
-  read, so 150 is the default and `width_scale` is an option for checkpoints that differ.)
+- width scale: their decoders multiply the width map by 150 px. Their training targets differ
+  between versions of the GR-ConvNet code: width/150 (clipped at 150 px) at one commit, width
+  divided by half the input size (112 px at 224) at another, decoded x150 all the same, so a network
+  trained the second way decodes openings 150/112 times too wide. A checkpoint does not say which,
+  so 150 (their evaluation's) is the default and `width_scale=112` the option (README).
 - jaw of the returned rectangle: half its opening, as their `detect_grasps` sets it
   (`jaw=half_opening`); `jaw=run` returns the run's jaw instead.
 """
