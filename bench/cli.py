@@ -23,6 +23,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("bench.commands.run", "benchmark a policy: every object in K poses, closed-loop trials, tables and CI"),
     "dataset": ("bench.commands.dataset", "generate a Jacquard-style dataset labelled by simulated trials"),
     "train": ("bench.commands.train", "train a learned policy's weights on a data set (seeded, checkpointed, resumable)"),
+    "select": ("bench.commands.select",
+               "choose a training run's snapshot by simulated success on the data set's validation objects"),
     "eval-rect": ("bench.commands.eval_rect",
                   "rectangle metric (IoU > 25%, angle < 30 deg) on a dataset, with its agreement with trials"),
     "import-weights": ("bench.commands.import_weights",
@@ -160,6 +162,24 @@ def build_parser() -> argparse.ArgumentParser:
                    help="export the final epoch's weights (default) or the best-validated epoch's")
     p.add_argument("--install", action="store_true",
                    help="copy the weights into policies/POLICY/weights/ (what the package ships)")
+    p.add_argument("--lr", type=float, default=2.5e-4, help="Adam's learning rate (default 2.5e-4, the DD-Net paper's)")
+    p.add_argument("--warmup-epochs", type=float, default=0.0, help="linear warm-up from lr/100 over this many epochs")
+    p.add_argument("--decay", default="none", choices=["none", "cosine", "step"],
+                   help="after the warm-up: none (constant, default), cosine, or step (x0.1 at half) down to lr/100 "
+                        "at --decay-epochs, constant after")
+    p.add_argument("--decay-epochs", type=int, default=0, help="the epoch where the decay ends")
+    p.add_argument("--snapshot-every", type=int, default=0, metavar="N",
+                   help="also keep the weights every N epochs in OUT/snapshots/ (for `bench select`)")
+    p = sub.add_parser("select", help=_help("select"))
+    p.add_argument("policy", help="a trainable policy (ddnet, ggcnn, grconvnet, dexnet)")
+    p.add_argument("run", help="a `bench train` output folder with snapshots/ (--snapshot-every N)")
+    p.add_argument("--data", required=True, help="the data set it was trained on (its validation objects are run)")
+    p.add_argument("--split", default="val", choices=["val", "test", "train"])
+    p.add_argument("--min-scenes", type=int, default=200, help="poses per object enough for this many scenes")
+    p.add_argument("--robot", choices=list(ROBOTS), default="ur5")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--install", action="store_true", help="copy the chosen weights into policies/POLICY/weights/")
+    add_execution(p)
     p = sub.add_parser("compare", help=_help("compare"))
     p.add_argument("run_a")
     p.add_argument("run_b")

@@ -24,7 +24,9 @@ def main(args: argparse.Namespace) -> int:
         raise BenchError(f"bench train {args.policy}: {exc}") from None
     loop = importlib.import_module(TRAIN_LOOP)
     cfg = loop.TrainConfig(epochs=args.epochs, seed=args.seed, device=args.device, threads=args.threads,
-                      batch_size=args.batch_size, export=args.export)
+                           batch_size=args.batch_size, export=args.export, lr=args.lr,
+                           warmup_epochs=args.warmup_epochs, decay=args.decay, decay_epochs=args.decay_epochs,
+                           snapshot_every=args.snapshot_every)
     out = Path(args.out or f"results/train/{args.policy}")
     record = loop.train(task, Path(args.data), out, cfg, resume=args.resume)
     print(json.dumps({k: record[k] for k in ("epochs", "exported_epoch", "final_validation", "best_validation",

@@ -5,14 +5,22 @@ images into batches, compute the loss and score validation images; this loop doe
 object-wise split from splits.json, Adam, a progress bar (loss, validation figure, ETA), a
 checkpoint after every epoch (written atomically, so a killed process loses at most the
 epoch in progress) and `resume`. Epoch e shuffles and augments with the generator
-(seed, e), so a resumed run follows the same sequence as an uninterrupted one.
+(seed, e), so a resumed run follows the same sequence as an uninterrupted one; the record
+lists every resume (when, at which epoch, on what device and commit).
+The learning rate (learning_rate): constant by default (the DD-Net paper states only Adam at
+2.5e-4); optionally a linear warm-up over `warmup_epochs`, then a cosine (or a x0.1 step at
+half of `decay_epochs`) decay to `min_lr_fraction` of it at `decay_epochs`, after which it stays
+there, so a run may be extended past its schedule without the rate jumping back up.
 The exported weights are the final epoch's (TrainConfig.export; or the best-validated epoch's).
+Every `snapshot_every` epochs the weights are also kept as OUT/snapshots/epoch_NNN, for
+choosing among them by simulated success (`bench select`, policies.training.select).
 """
 
 from __future__ import annotations
 
 import copy
 import json
+import math
 import os
 import sys
 import time
@@ -31,6 +39,7 @@ from policies.training.data import TrainingImage, load_images, read_splits
 from policies.training.weights import save_weights
 
 CHECKPOINT = "checkpoint.pt"
+SNAPSHOTS = "snapshots"
 
 
 @dataclass(frozen=True)
@@ -47,6 +56,33 @@ class TrainConfig:
     # validation score. A validation split of a few dozen images gives a noisy score, and
     # the best of 80 noisy scores is often an early, undertrained epoch.
     export: str = "final"  # final | best
+    warmup_epochs: float = 0.0  # linear warm-up from lr/100 (module docstring)
+    decay: str = "none"  # none | cosine | step
+    decay_epochs: int = 0  # where the decay ends (0: no decay)
+    min_lr_fraction: float = 0.01
+    snapshot_every: int = 0  # keep OUT/snapshots/epoch_NNN every this many epochs (0: none)
+
+    def __post_init__(self) -> None:
+        if self.decay not in DECAYS:
+            raise BenchError(f"decay must be one of {', '.join(DECAYS)}, not {self.decay!r}")
+        if self.decay != "none" and self.decay_epochs <= self.warmup_epochs:
+            raise BenchError(f"decay {self.decay} needs decay_epochs beyond the warm-up ({self.warmup_epochs})")
+
+
+DECAYS = ("none", "cosine", "step")
+
+
+def learning_rate(cfg: TrainConfig, progress: float) -> float:
+    """The rate after `progress` epochs (fractional: steps / steps per epoch)."""
+    if progress < cfg.warmup_epochs:
+        return cfg.lr * (0.01 + 0.99 * progress / cfg.warmup_epochs)
+    if cfg.decay == "none":
+        return cfg.lr
+    floor = cfg.lr * cfg.min_lr_fraction
+    t = min(1.0, (progress - cfg.warmup_epochs) / (cfg.decay_epochs - cfg.warmup_epochs))
+    if cfg.decay == "cosine":
+        return floor + (cfg.lr - floor) * 0.5 * (1 + math.cos(math.pi * t))
+    return cfg.lr if t < 0.5 else (cfg.lr * 0.1 if t < 1.0 else floor)  # step
 
 
 class TrainTask(Protocol):
@@ -91,11 +127,13 @@ def dataset_record(data: Path) -> dict:
 
 # Settings that choose how a run executes or how long, not what an epoch computes: a run may
 # be resumed on another machine or device, with other threads, and extended or cut short.
-_EXECUTION = ("epochs", "threads", "device", "export")
+_EXECUTION = ("epochs", "threads", "device", "export", "snapshot_every")
 
 
 def _what_counts(identity: dict) -> dict:
-    return {**identity, "train": {k: v for k, v in identity.get("train", {}).items() if k not in _EXECUTION}}
+    # A checkpoint made before a setting existed ran with its default.
+    train = {**asdict(TrainConfig()), **identity.get("train", {})}
+    return {**identity, "train": {k: v for k, v in train.items() if k not in _EXECUTION}}
 
 
 def _atomic_save(obj: Any, path: Path) -> None:
@@ -129,7 +167,8 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
     model = task.build_model().to(device)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     # The code that trains is the code at the start (a resumed run keeps its first commit).
-    state = {"epoch": 0, "history": [], "best": None, "best_state": None, "wall_s": 0.0, "git_commit": git_commit()}
+    state = {"epoch": 0, "history": [], "best": None, "best_state": None, "wall_s": 0.0, "git_commit": git_commit(),
+             "resumes": []}
     if resume and ckpt_path.is_file():
         ck = torch.load(ckpt_path, map_location=device, weights_only=False)
         if _what_counts(ck["identity"]) != _what_counts(identity):
@@ -137,6 +176,9 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
         state = ck["state"]
+        state.setdefault("resumes", []).append(
+            {"at_epoch": state["epoch"], "utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+             "git_commit": git_commit(), "device": str(device), "threads": torch.get_num_threads()})
     steps_per_epoch = max(1, len(train_set) // cfg.batch_size)
     bar = tqdm(total=cfg.epochs * steps_per_epoch, initial=state["epoch"] * steps_per_epoch,
                desc=f"train {task.name}", unit="step", file=sys.stderr, disable=not show_progress)
@@ -153,6 +195,8 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
                 bar.update(1)
                 continue
             targets = _to(targets, device)
+            for group in opt.param_groups:
+                group["lr"] = learning_rate(cfg, epoch + step / steps_per_epoch)
             pred = task.forward(model, x.to(device), targets) if hasattr(task, "forward") else model(x.to(device))
             loss, _ = task.loss(pred, targets)
             opt.zero_grad()
@@ -173,6 +217,9 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
             state["best_state"] = copy.deepcopy({k: v.cpu() for k, v in model.state_dict().items()})
         state["epoch"] = epoch + 1
         state["wall_s"] += time.perf_counter() - t0
+        if cfg.snapshot_every and (epoch + 1) % cfg.snapshot_every == 0:
+            save_weights(out / SNAPSHOTS / f"epoch_{epoch + 1:03d}", model, task.config(),
+                         {"epoch": epoch + 1, "validation": entry, "train": asdict(cfg)})
         _atomic_save({"identity": identity, "model": model.state_dict(), "optimizer": opt.state_dict(),
                       "state": state}, ckpt_path)
         tqdm.write(f"epoch {epoch + 1}/{cfg.epochs}: " + json.dumps(entry), file=sys.stderr)
@@ -196,6 +243,7 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
               "exported_epoch": exported_epoch,
               "final_validation": state["history"][-1], "best_validation": state["best"],
               "history": state["history"], "wall_time_s": round(state["wall_s"], 1),
+              "resumes": state.get("resumes", []),
               "device": str(device), "threads": torch.get_num_threads(),
               "git_commit": state.get("git_commit", git_commit()), "versions": package_versions()}
     save_weights(out / "weights", export, task.config(), record)

@@ -1,0 +1,76 @@
+"""The training loop's schedule and record, and choosing weights by simulated success
+(`bench train --snapshot-every`, `bench select`), on a tiny data set and a tiny model."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from bench.errors import BenchError
+from bench.labelling.generate import DatasetConfig, generate
+from policies.training.loop import TrainConfig, learning_rate
+
+
+def test_the_learning_rate_warms_up_decays_and_then_holds():
+    cfg = TrainConfig(lr=1e-3, warmup_epochs=2, decay="cosine", decay_epochs=10, min_lr_fraction=0.01)
+    assert learning_rate(cfg, 0.0) == pytest.approx(1e-5)
+    assert learning_rate(cfg, 1.0) < learning_rate(cfg, 2.0) == pytest.approx(1e-3)
+    rates = [learning_rate(cfg, e / 4) for e in range(8, 41)]
+    assert all(a >= b for a, b in zip(rates, rates[1:]))  # never rises after the warm-up
+    assert learning_rate(cfg, 6.0) == pytest.approx(1e-5 + (1e-3 - 1e-5) / 2)  # half way down
+    assert learning_rate(cfg, 10.0) == learning_rate(cfg, 30.0) == pytest.approx(1e-5)  # extended runs hold
+    step = replace(cfg, decay="step", warmup_epochs=0)
+    assert [learning_rate(step, e) for e in (0, 4.9, 5, 9.9, 10)] == pytest.approx([1e-3, 1e-3, 1e-4, 1e-4, 1e-5])
+    assert learning_rate(TrainConfig(), 123.4) == TrainConfig().lr  # the paper's constant rate by default
+    with pytest.raises(BenchError, match="decay_epochs"):
+        TrainConfig(decay="cosine", decay_epochs=0)
+
+
+@pytest.fixture(scope="module")
+def shapes_data(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("data")
+    generate(DatasetConfig(objects="shapes", scenes_per_object=1,
+                           sampler=replace(DatasetConfig().sampler, candidates=8)), out, show_progress=False)
+    return out
+
+
+def test_snapshots_resumes_and_selection_by_simulated_success(shapes_data, tmp_path, capsys):
+    from bench.cli import main
+
+    run = tmp_path / "run"
+    train = ["train", "ddnet", "--data", str(shapes_data), "--out", str(run), "--batch-size", "2", "--threads", "1",
+             "--model-opt", "input_size=64", "--model-opt", "channels=16", "--model-opt", "depth=2",
+             "--snapshot-every", "1", "--warmup-epochs", "0.5", "--decay", "cosine", "--decay-epochs", "3"]
+    assert main(train + ["--epochs", "1"]) == 0
+    assert main(train + ["--epochs", "2", "--resume"]) == 0
+    record = json.loads((run / "weights" / "training.json").read_text())
+    assert [r["at_epoch"] for r in record["resumes"]] == [1]  # every resume is in the record
+    assert record["train"]["decay"] == "cosine" and record["train"]["warmup_epochs"] == 0.5
+    assert sorted(p.name for p in (run / "snapshots").iterdir()) == ["epoch_001", "epoch_002"]
+
+    assert main(["select", "ddnet", str(run), "--data", str(shapes_data), "--min-scenes", "2", "--workers", "0"]) == 0
+    doc = json.loads((run / "selection.json").read_text())
+    assert set(doc["candidates"]) == {"epoch_001", "epoch_002", "final"}
+    trials = {r["trials"] + r["unsettled"] for r in doc["candidates"].values()}
+    assert trials == {doc["validation_objects"] * doc["poses"]} and doc["validation_objects"] * doc["poses"] >= 2
+    best = max(r["successes"] for r in doc["candidates"].values())
+    assert doc["candidates"][doc["chosen"]]["successes"] == best
+    chosen = Path(doc["candidates"][doc["chosen"]]["weights"])
+    assert (run / "selected" / "model.safetensors").read_bytes() == (chosen / "model.safetensors").read_bytes()
+    selected = json.loads((run / "selected" / "training.json").read_text())
+    assert selected["selection"]["chosen"] == doc["chosen"] and selected["exported_epoch"] == doc["chosen_epoch"]
+    # Every candidate ran on the same scenes.
+    seeds = [sorted((json.loads(line)["object"], json.loads(line)["scene_seed"])
+                    for line in (Path(r["run"]) / "trials.jsonl").read_text().splitlines())
+             for r in doc["candidates"].values()]
+    assert all(s == seeds[0] for s in seeds)
+
+
+def test_selection_needs_snapshots(tmp_path, shapes_data):
+    from policies.training.select import SelectConfig, select
+
+    with pytest.raises(BenchError, match="snapshot-every"):
+        select("ddnet", tmp_path, shapes_data, SelectConfig())
