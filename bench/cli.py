@@ -147,8 +147,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--limit", type=int, default=0)
     p = sub.add_parser("train", help=_help("train"))
     p.add_argument("policy", help="a trainable policy (ddnet)")
-    p.add_argument("--data", required=True, help="a data set made by `bench dataset` (or a Jacquard folder)")
+    p.add_argument("--data", required=True, action="append",
+                   help="a data set made by `bench dataset` (or a Jacquard folder); repeat it to train on several")
     p.add_argument("--epochs", type=int, default=40)
+    p.add_argument("--max-train-images", type=int, default=0, metavar="N",
+                   help="train on about N images, whole objects in a seeded order (a learning curve's sizes)")
     p.add_argument("--out", default="", help="checkpoints and weights (default results/train/POLICY)")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     p.add_argument("--seed", type=int, default=0)

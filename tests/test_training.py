@@ -74,3 +74,43 @@ def test_selection_needs_snapshots(tmp_path, shapes_data):
 
     with pytest.raises(BenchError, match="snapshot-every"):
         select("ddnet", tmp_path, shapes_data, SelectConfig())
+
+
+def _images(objects: dict[str, int]):
+    import numpy as np
+
+    from policies.training.data import TrainingImage
+
+    z = np.zeros((2, 2))
+    return [TrainingImage(f"{o}/{i}", o, z, z, z, z, []) for o, n in objects.items() for i in range(n)]
+
+
+def test_training_subsets_are_whole_objects_and_nested():
+    from policies.training.loop import subset_by_object
+
+    images = _images({f"o{k}": 1 + k % 3 for k in range(30)})
+    small, large = subset_by_object(images, 10, seed=0), subset_by_object(images, 30, seed=0)
+    assert 10 <= len(small) <= 12 and 30 <= len(large) <= 32
+    for part in (small, large):  # every chosen object with all of its images
+        for oid in {im.object_id for im in part}:
+            assert sum(im.object_id == oid for im in part) == sum(im.object_id == oid for im in images)
+    assert {im.key for im in small} <= {im.key for im in large}
+    assert {im.key for im in subset_by_object(images, 10, seed=1)} != {im.key for im in small}
+
+
+def test_training_on_two_data_sets_uses_both(shapes_data, tmp_path):
+    import shutil
+
+    from bench.cli import main
+
+    other = tmp_path / "copy_of_shapes"
+    shutil.copytree(shapes_data, other)
+    base = ["train", "ddnet", "--batch-size", "2", "--threads", "1", "--epochs", "1", "--model-opt", "input_size=64",
+            "--model-opt", "channels=16", "--model-opt", "depth=2"]
+    assert main(base + ["--data", str(shapes_data), "--out", str(tmp_path / "one")]) == 0
+    assert main(base + ["--data", str(shapes_data), "--data", str(other), "--out", str(tmp_path / "two")]) == 0
+    one = json.loads((tmp_path / "one" / "weights" / "training.json").read_text())
+    two = json.loads((tmp_path / "two" / "weights" / "training.json").read_text())
+    assert two["split"]["train_images"] == 2 * one["split"]["train_images"]
+    assert two["split"]["train_objects"] == 2 * one["split"]["train_objects"]
+    assert len(two["dataset"]["parts"]) == 2

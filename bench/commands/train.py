@@ -26,9 +26,10 @@ def main(args: argparse.Namespace) -> int:
     cfg = loop.TrainConfig(epochs=args.epochs, seed=args.seed, device=args.device, threads=args.threads,
                            batch_size=args.batch_size, export=args.export, lr=args.lr,
                            warmup_epochs=args.warmup_epochs, decay=args.decay, decay_epochs=args.decay_epochs,
-                           snapshot_every=args.snapshot_every)
+                           snapshot_every=args.snapshot_every, max_train_images=args.max_train_images)
     out = Path(args.out or f"results/train/{args.policy}")
-    record = loop.train(task, Path(args.data), out, cfg, resume=args.resume)
+    data = [Path(d) for d in args.data]
+    record = loop.train(task, data[0] if len(data) == 1 else data, out, cfg, resume=args.resume)
     print(json.dumps({k: record[k] for k in ("epochs", "exported_epoch", "final_validation", "best_validation",
                                              "wall_time_s")}, indent=1))
     if args.install:

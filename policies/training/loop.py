@@ -61,6 +61,7 @@ class TrainConfig:
     decay_epochs: int = 0  # where the decay ends (0: no decay)
     min_lr_fraction: float = 0.01
     snapshot_every: int = 0  # keep OUT/snapshots/epoch_NNN every this many epochs (0: none)
+    max_train_images: int = 0  # 0: every training image; else about this many, whole objects (subset_by_object)
 
     def __post_init__(self) -> None:
         if self.decay not in DECAYS:
@@ -136,20 +137,50 @@ def _what_counts(identity: dict) -> dict:
     return {**identity, "train": {k: v for k, v in train.items() if k not in _EXECUTION}}
 
 
+def _tagged(images: list[TrainingImage], folder: Path, n_sets: int) -> list[TrainingImage]:
+    """With several data sets, object ids are prefixed with their set's folder name, so two
+    sets' objects never merge in the counts and subsets."""
+    if n_sets == 1:
+        return images
+    for im in images:
+        im.object_id = f"{folder.name}/{im.object_id}"
+        im.key = f"{folder.name}/{im.key}"
+    return images
+
+
+def subset_by_object(images: list[TrainingImage], n: int, seed: int) -> list[TrainingImage]:
+    """About `n` training images, whole objects at a time in a seeded order (a learning curve's
+    smaller sizes are object subsets of the larger: the same seed gives nested subsets)."""
+    objects = sorted({im.object_id for im in images})
+    order = [objects[i] for i in np.random.default_rng([seed, 0x5B5E7]).permutation(len(objects))]
+    by_object: dict[str, list[TrainingImage]] = {}
+    for im in images:
+        by_object.setdefault(im.object_id, []).append(im)
+    chosen: list[TrainingImage] = []
+    for oid in order:
+        if len(chosen) >= n:
+            break
+        chosen += by_object[oid]
+    return chosen
+
+
 def _atomic_save(obj: Any, path: Path) -> None:
     tmp = path.with_suffix(".tmp")
     torch.save(obj, tmp)
     os.replace(tmp, path)
 
 
-def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool = False,
+def train(task: TrainTask, data: Path | list[Path], out: Path, cfg: TrainConfig, resume: bool = False,
           show_progress: bool = True, images: dict[str, list[TrainingImage]] | None = None,
           on_epoch_end: Callable[[int], None] | None = None) -> dict:
-    """Train (or resume) into `out`: checkpoint.pt every epoch, weights/ at the end.
+    """Train (or resume) into `out`: checkpoint.pt every epoch, weights/ at the end. `data`:
+    one data set, or several, each split by its own splits.json (their union is trained on).
     Returns the training record (also written as weights/training.json)."""
-    data, out = Path(data), Path(out)
+    folders = [Path(d) for d in data] if isinstance(data, (list, tuple)) else [Path(data)]
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    identity = {"task": task.name, "task_config": task.config(), "train": asdict(cfg), "data": str(data)}
+    identity = {"task": task.name, "task_config": task.config(), "train": asdict(cfg),
+                "data": str(folders[0]) if len(folders) == 1 else [str(f) for f in folders]}
     identity = json.loads(json.dumps(identity))
     ckpt_path = out / CHECKPOINT
     if ckpt_path.is_file() and not resume:
@@ -157,10 +188,15 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     device = pick_device(cfg.device)
-    splits = read_splits(data, cfg.seed)
+    all_splits = [read_splits(f, cfg.seed) for f in folders]
+    splits = all_splits[0]
     if images is None:
-        images = {name: load_images(data, name, splits, cfg.split_kind, show_progress) for name in ("train", "val")}
+        images = {name: [im for f, sp in zip(folders, all_splits)
+                         for im in _tagged(load_images(f, name, sp, cfg.split_kind, show_progress), f, len(folders))]
+                  for name in ("train", "val")}
     train_set, val_set = images["train"], images["val"]
+    if cfg.max_train_images:
+        train_set = subset_by_object(train_set, cfg.max_train_images, cfg.seed)
     if cfg.max_val_images:
         val_set = val_set[: cfg.max_val_images]
     torch.manual_seed(cfg.seed)
@@ -234,7 +270,10 @@ def train(task: TrainTask, data: Path, out: Path, cfg: TrainConfig, resume: bool
     export.load_state_dict(state["best_state"] if cfg.export == "best" else
                            {k: v.cpu() for k, v in model.state_dict().items()})
     exported_epoch = state["best"]["epoch"] if cfg.export == "best" else state["epoch"]
-    record = {"policy": task.name, "dataset": dataset_record(data),
+    parts = [dataset_record(f) for f in folders]
+    dataset = parts[0] if len(parts) == 1 else {"command": "; ".join(str(p.get("command")) for p in parts),
+                                                 "parts": parts}
+    record = {"policy": task.name, "dataset": dataset,
               "split": {"kind": cfg.split_kind, "seed": splits.get("seed"), "train_images": len(train_set),
                         "val_images": len(val_set),
                         "train_objects": len({i.object_id for i in train_set}),
