@@ -114,3 +114,20 @@ def test_training_on_two_data_sets_uses_both(shapes_data, tmp_path):
     assert two["split"]["train_images"] == 2 * one["split"]["train_images"]
     assert two["split"]["train_objects"] == 2 * one["split"]["train_objects"]
     assert len(two["dataset"]["parts"]) == 2
+
+
+def test_the_learning_curve_study_trains_each_point_and_resumes(shapes_data, tmp_path):
+    from bench.measure.learning_curve import main
+
+    args = ["ddnet", "--data", str(shapes_data), "--out", str(tmp_path / "curve"), "--sizes", "2,4",
+            "--iterations", "2", "--iteration-points", "2,4", "--batch-size", "2", "--min-scenes", "2",
+            "--threads", "1", "--model-opt", "input_size=64", "--model-opt", "channels=16", "--model-opt", "depth=2"]
+    assert main(args) == 0
+    doc = json.loads((tmp_path / "curve" / "curve.json").read_text())
+    sizes = [p["train_images"] for p in doc["by_size"]]
+    assert len(sizes) == 2 and sizes[0] < sizes[1]
+    assert [p["iterations"] for p in doc["by_iterations"]] == sorted(p["iterations"] for p in doc["by_iterations"])
+    assert len({p["trials"] for p in doc["by_size"] + doc["by_iterations"]}) == 1  # the same validation scenes
+    assert main(args) == 0  # again: everything resumes, the same curve
+    assert json.loads((tmp_path / "curve" / "curve.json").read_text()) == doc
+    assert "validation success" in (tmp_path / "curve" / "curve.md").read_text()

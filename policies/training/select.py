@@ -50,42 +50,54 @@ def _dataset_objects(data: Path) -> tuple[str, str | None, dict]:
     return config["objects"], config.get("units"), config.get("scene", {})
 
 
-def select(policy: str, run: Path, data: Path, cfg: SelectConfig, show_progress: bool = True,
-           execution=None) -> dict:
-    """Run every candidate on the same validation scenes, pick one, export it (module docstring).
-    `execution`: a bench.execution.ExecConfig (workers), which changes no result."""
-    from bench.commands.run import RunConfig, run_benchmark, select_objects
-    from bench.results.compare import compare_runs
+def validation_config(policy: str, data: Path, cfg: SelectConfig):
+    """The run that scores weights on `data`'s validation objects: a RunConfig (without the
+    weights), the number of objects, and the poses per object for at least cfg.min_scenes scenes."""
+    from bench.commands.run import RunConfig, select_objects
     from bench.sim.physics import physics_from_record
     from bench.sim.scene import SceneConfig
 
-    run, data = Path(run), Path(data)
-    found = candidates(run)
-    objects, units, scene_record = _dataset_objects(data)
-    split = f"{data}:{cfg.split}"
+    objects, units, scene_record = _dataset_objects(Path(data))
     scene = SceneConfig()  # the scenes as the data set rendered and judged them
     if "physics" in scene_record:
         scene = replace(scene, physics=physics_from_record(scene_record["physics"]))
     if "camera" in scene_record:
         scene = replace(scene, camera=type(scene.camera)(**scene_record["camera"]))
     scene = replace(scene, appearance=scene_record.get("appearance", "plain"))
-    base = RunConfig(policy=policy, objects=objects, units=units, split=split, robot=cfg.robot, seed=cfg.seed,
-                     scene=scene)
+    base = RunConfig(policy=policy, objects=objects, units=units, split=f"{data}:{cfg.split}", robot=cfg.robot,
+                     seed=cfg.seed, scene=scene)
     n_objects = len(select_objects(base))
-    poses = max(1, math.ceil(cfg.min_scenes / n_objects))
+    return replace(base, poses=max(1, math.ceil(cfg.min_scenes / n_objects))), n_objects
+
+
+def run_on_validation(base, weights: Path, out: Path, show_progress: bool = True, execution=None) -> dict:
+    """One candidate's validation run (resumes); its summary."""
+    from bench.commands.run import run_benchmark
+
+    return run_benchmark(replace(base, policy_options={"weights": str(Path(weights).resolve())}), out,
+                         show_progress=show_progress, save_observations=False, execution=execution)
+
+
+def select(policy: str, run: Path, data: Path, cfg: SelectConfig, show_progress: bool = True,
+           execution=None) -> dict:
+    """Run every candidate on the same validation scenes, pick one, export it (module docstring).
+    `execution`: a bench.execution.ExecConfig (workers), which changes no result."""
+    from bench.results.compare import compare_runs
+
+    run, data = Path(run), Path(data)
+    found = candidates(run)
+    base, n_objects = validation_config(policy, data, cfg)
     results = {}
     for label, weights in found.items():
         out = run / "selection" / label
-        summary = run_benchmark(replace(base, policy_options={"weights": str(weights.resolve())}, poses=poses), out,
-                                show_progress=show_progress, save_observations=False,
-                                execution=execution)
+        summary = run_on_validation(base, weights, out, show_progress, execution)
         results[label] = {"weights": str(weights), "run": str(out), "successes": summary["successes"],
                           "trials": summary["trials"], "unsettled": len(summary.get("unsettled_scenes", []))}
     order = sorted(results, key=lambda k: (results[k]["successes"], _epoch_of(k, run)))
     chosen = order[-1]
-    doc = {"policy": policy, "data": str(data), "split": cfg.split, "objects": objects, "validation_objects": n_objects,
-           "poses": poses, "robot": cfg.robot, "seed": cfg.seed, "candidates": results, "chosen": chosen,
-           "chosen_epoch": _epoch_of(chosen, run)}
+    doc = {"policy": policy, "data": str(data), "split": cfg.split, "objects": base.objects,
+           "validation_objects": n_objects, "poses": base.poses, "robot": cfg.robot, "seed": cfg.seed,
+           "candidates": results, "chosen": chosen, "chosen_epoch": _epoch_of(chosen, run)}
     if chosen != "final" and "final" in results:
         cmp = compare_runs(Path(results[chosen]["run"]), Path(results["final"]["run"]), allow_partial=True)
         doc["chosen_vs_final"] = {"p_value": cmp["p_value"], "chosen_only": cmp["table"]["a_only"],
