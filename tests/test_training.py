@@ -70,7 +70,13 @@ def test_snapshots_resumes_and_selection_by_simulated_success(shapes_data, tmp_p
 
 
 def test_selection_needs_snapshots(tmp_path, shapes_data):
-    from policies.training.select import SelectConfig, select
+    from bench.commands import select as selection
+    from bench.commands.select import SelectConfig, select
+    from policies.training import loop, weights
+
+    # The selection names the training's files without importing torch: the same names.
+    assert (selection.SNAPSHOTS, selection.WEIGHTS_FILE, selection.CONFIG_FILE, selection.RECORD_FILE) == \
+        (loop.SNAPSHOTS, weights.WEIGHTS_FILE, weights.CONFIG_FILE, weights.RECORD_FILE)
 
     with pytest.raises(BenchError, match="snapshot-every"):
         select("ddnet", tmp_path, shapes_data, SelectConfig())
