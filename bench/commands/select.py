@@ -92,6 +92,9 @@ def select(policy: str, run: Path, data: Path, cfg: SelectConfig, show_progress:
     for label, weights in found.items():
         out = run / "selection" / label
         summary = run_on_validation(base, weights, out, show_progress, execution)
+        if summary.get("crashed"):  # a harness fault must not decide between two snapshots
+            raise BenchError(f"{out}: {summary['crashed']} trials crashed (see its trials.jsonl); run the same "
+                             "command again to retry them")
         results[label] = {"weights": str(weights), "run": str(out), "successes": summary["successes"],
                           "trials": summary["trials"], "unsettled": len(summary.get("unsettled_scenes", []))}
     order = sorted(results, key=lambda k: (results[k]["successes"], _epoch_of(k, run)))
