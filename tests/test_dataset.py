@@ -89,7 +89,7 @@ def test_object_wise_split_never_leaks():
 
 
 def _tree(root: Path) -> dict[str, bytes]:
-    skip = {"generation_stats.json", "dataset.json", "timings.jsonl"}  # timings and the git commit
+    skip = {"generation_stats.json", "dataset.json", "timings.jsonl", "starts.jsonl"}  # timings, starts, the commit
     return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file() and p.name not in skip}
 
 

@@ -56,6 +56,20 @@ def test_an_interrupted_run_resumes_without_loss_or_duplicates(tmp_path):
         run_benchmark(other, part, show_progress=False)
 
 
+def test_a_resumed_run_names_the_commit_that_started_it(tmp_path, monkeypatch):
+    import bench.execution.folder as folder
+
+    cfg = RunConfig(policy="centroid", objects="shapes", poses=1, limit=1, robot="floating")
+    monkeypatch.setattr(folder, "git_commit", lambda: "first")
+    run_benchmark(cfg, tmp_path / "r", show_progress=False)
+    monkeypatch.setattr(folder, "git_commit", lambda: "second")  # the code moved on while it ran
+    summary = run_benchmark(RunConfig(**{**cfg.__dict__, "limit": 2}), tmp_path / "r", show_progress=False)
+    assert summary["git_commit"] == "first"
+    assert [(s["git_commit"], s["units_done"]) for s in summary["starts"]] == [("first", 0), ("second", 1)]
+    fresh = run_benchmark(cfg, tmp_path / "fresh", show_progress=False)
+    assert fresh["git_commit"] == "second" and "starts" not in fresh
+
+
 def test_a_user_policy_is_loaded_by_module_and_class(tmp_path, monkeypatch):
     (tmp_path / "my_policy.py").write_text(
         "from bench.grasp import DoubleDot\n"

@@ -23,7 +23,7 @@ from bench.execution.backends import ask_parent
 from bench.grasp import Grasp
 from bench.objects.sets import ObjectSpec, resolve_set
 from bench.policy import Observation, PolicyInput, call_policy, call_policy_batch, load_policy, parse_policy_options
-from bench.provenance import git_commit, package_versions
+from bench.provenance import package_versions
 from bench.results.runs import (
     OBSERVATIONS_DIR,
     PER_OBJECT_MD,
@@ -323,7 +323,7 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_ob
     header = {"metric_name": "Simulated grasp trials", "policy": cfg.policy, "policy_options": cfg.policy_options,
               "objects": cfg.objects,
               "robot": cfg.robot, "poses": cfg.poses, "seed": cfg.seed, "allow_mask": cfg.allow_mask,
-              "config": config_doc, "versions": package_versions(), "git_commit": git_commit(),
+              "config": config_doc, "versions": package_versions(), **folder.provenance(),
               "rejected": dict(sorted(rejected.items())), "unsettled_scenes": skipped}
     if callable(getattr(policy, "describe", None)):
         header["policy_info"] = policy.describe()

@@ -1,8 +1,10 @@
 """One resumable run folder for `bench run` and `bench dataset`.
 
 Layout: `config.json` (what every record depends on), a records file of JSON lines (one per
-unit: a trial, an image) and an optional side file (timings: they vary run to run, so they
-are kept out of the records). Only the parent process writes either file, one line at a
+unit: a trial, an image), an optional side file (timings: they vary run to run, so they
+are kept out of the records) and `starts.jsonl`, one line per start or resume (when, from
+which commit, with how many units done), so a long run resumed across code changes says
+which code made it: its summary's `git_commit` is the first start's, not the last's. Only the parent process writes either file, one line at a
 time with a flush, so an interruption can cut at most the last line. Opening an existing
 folder checks that it was made with the same config, drops a cut last line, and returns
 the units already done; `finalize()` rewrites both files in the canonical unit order, so
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import time
 import typing
 from collections.abc import Callable, Hashable, Iterable
 from pathlib import Path
@@ -21,9 +24,11 @@ from typing import IO
 
 from bench.cache import write_atomic
 from bench.errors import BenchError
+from bench.provenance import git_commit
 from bench.results.runs import CONFIG_FILE, is_crashed, read_trials
 
 UnitKey = tuple[str, Hashable]
+STARTS_FILE = "starts.jsonl"
 
 
 def with_defaults(stored: dict, defaults: dict) -> dict:
@@ -106,11 +111,27 @@ class RunFolder:
         self.config_path.write_text(json.dumps(self.config_doc, indent=2) + "\n")
         write_lines_atomic(self.records_path, done)
         keys = {unit_key(r) for r in done}
+        starts = self.starts() if done else []  # a folder with nothing done starts afresh
+        starts.append({"utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "git_commit": git_commit(),
+                       "units_done": len(keys)})
+        write_lines_atomic(self.out / STARTS_FILE, starts)
         if self.extras_path is not None:
             write_lines_atomic(self.extras_path, [r for r in read_trials(self.extras_path) if unit_key(r) in keys])
             self._extras = self.extras_path.open("a")
         self._records = self.records_path.open("a")
         return keys
+
+    def starts(self) -> list[dict]:
+        """Every start and resume of this folder, first first."""
+        return read_trials(self.out / STARTS_FILE)
+
+    def provenance(self) -> dict:
+        """The commit that made the run (its first start's), and every start when it was resumed."""
+        starts = self.starts()
+        doc = {"git_commit": starts[0]["git_commit"] if starts else git_commit()}
+        if len(starts) > 1:
+            doc["starts"] = starts
+        return doc
 
     def append(self, record: dict, extra: dict | None = None) -> None:
         assert self._records is not None, "open() the folder first"

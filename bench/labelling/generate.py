@@ -32,7 +32,7 @@ from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, pr
 from bench.grasp import Rectangle
 from bench.labelling.sampler import SamplerConfig, sample_candidates
 from bench.objects.sets import ObjectSpec, resolve_set
-from bench.provenance import git_commit, package_versions
+from bench.provenance import package_versions
 from bench.results.runs import SCENES_FILE, TIMINGS_FILE, file_safe, is_crashed, read_trials
 from bench.sim.object_sim import ObjectSim
 from bench.sim.robot.gripper import JAW_SIZES
@@ -204,7 +204,7 @@ def generate(cfg: DatasetConfig, out: Path, execution: ExecConfig | None = None,
     skipped = {f"{r['object']} {r['pose']}": f"{r['skipped']}: {r['detail']}" for r in rows
                if "skipped" in r and not is_crashed(r)}
     crashed = {f"{r['object']} {r['pose']}": r["detail"] for r in rows if is_crashed(r)}
-    meta = {"config": config_doc, "seed": cfg.seed, "versions": package_versions(), "git_commit": git_commit(),
+    meta = {"config": config_doc, "seed": cfg.seed, "versions": package_versions(), **folder.provenance(),
             "images": len(records), "candidates": sum(r["candidates"] for r in records),
             "positives": sum(r["positives"] for r in records), "grasp_lines": sum(r["grasp_lines"] for r in records),
             "rejected": skipped, "crashed": len(crashed), "crashed_units": crashed}
