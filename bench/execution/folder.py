@@ -112,6 +112,8 @@ class RunFolder:
         write_lines_atomic(self.records_path, done)
         keys = {unit_key(r) for r in done}
         starts = self.starts() if done else []  # a folder with nothing done starts afresh
+        if done and not starts:  # units done by a graspbench that kept no starts
+            starts = [{"utc": None, "git_commit": "unknown (started before starts.jsonl existed)", "units_done": 0}]
         starts.append({"utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "git_commit": git_commit(),
                        "units_done": len(keys)})
         write_lines_atomic(self.out / STARTS_FILE, starts)
