@@ -165,7 +165,7 @@ def test_an_interrupted_multi_worker_run_resumes_to_the_same_files(in_process, t
     cmd = _bench_run(out, "--workers", "2")
     # its own process group, so that SIGINT reaches the workers too, as Ctrl-C in a terminal does
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
-    _wait_for_lines(out / "trials.jsonl", 2, proc)
+    _wait_for_lines(out / "trials.jsonl", 1, proc)  # the first: these trials take a tenth of a second each
     os.killpg(proc.pid, sig) if sig == signal.SIGINT else os.kill(proc.pid, sig)
     _, err = proc.communicate(timeout=60)
     assert len((out / "trials.jsonl").read_text().splitlines()) < 6  # it really was interrupted

@@ -64,13 +64,14 @@ def test_a_resumed_run_names_the_commit_that_started_it(tmp_path, monkeypatch):
     run_benchmark(cfg, tmp_path / "r", show_progress=False)
     monkeypatch.setattr(folder, "git_commit", lambda: "second")  # the code moved on while it ran
     summary = run_benchmark(RunConfig(**{**cfg.__dict__, "limit": 2}), tmp_path / "r", show_progress=False)
-    assert summary["git_commit"] == "first"
-    assert [(s["git_commit"], s["units_done"]) for s in summary["starts"]] == [("first", 0), ("second", 1)]
+    assert summary["git_commit"] == "first" and summary["resumed_by_commits"] == ["second"]
+    starts = [json.loads(line) for line in (tmp_path / "r" / "starts.jsonl").read_text().splitlines()]
+    assert [(s["git_commit"], s["units_done"]) for s in starts] == [("first", 0), ("second", 1)]
     fresh = run_benchmark(cfg, tmp_path / "fresh", show_progress=False)
-    assert fresh["git_commit"] == "second" and "starts" not in fresh
+    assert fresh["git_commit"] == "second" and "resumed_by_commits" not in fresh
     (tmp_path / "fresh" / "starts.jsonl").unlink()  # as a folder made before starts were kept
     older = run_benchmark(RunConfig(**{**cfg.__dict__, "limit": 2}), tmp_path / "fresh", show_progress=False)
-    assert older["git_commit"].startswith("unknown") and older["starts"][1]["git_commit"] == "second"
+    assert older["git_commit"].startswith("unknown") and older["resumed_by_commits"] == ["second"]
 
 
 def test_a_user_policy_is_loaded_by_module_and_class(tmp_path, monkeypatch):

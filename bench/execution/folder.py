@@ -128,11 +128,15 @@ class RunFolder:
         return read_trials(self.out / STARTS_FILE)
 
     def provenance(self) -> dict:
-        """The commit that made the run (its first start's), and every start when it was resumed."""
+        """The commit that made the run (its first start's), and the other commits that resumed
+        it, if any. No times: a run resumed by the same code writes the same summary as one that
+        never stopped (the times are in starts.jsonl)."""
         starts = self.starts()
-        doc = {"git_commit": starts[0]["git_commit"] if starts else git_commit()}
-        if len(starts) > 1:
-            doc["starts"] = starts
+        first = starts[0]["git_commit"] if starts else git_commit()
+        doc = {"git_commit": first}
+        later = sorted({s["git_commit"] for s in starts[1:]} - {first})
+        if later:
+            doc["resumed_by_commits"] = later
         return doc
 
     def append(self, record: dict, extra: dict | None = None) -> None:
