@@ -13,6 +13,7 @@ import ctypes
 import multiprocessing as mp
 import os
 import signal
+import threading
 import traceback
 from collections.abc import Hashable
 from dataclasses import dataclass
@@ -172,7 +173,17 @@ class _ProcessWorker(Worker):
         self.wid = wid
         self.conn, child = ctx.Pipe(duplex=True)
         self.proc = ctx.Process(target=_process_main, args=(child, job), daemon=True, name=f"bench-worker-{wid}")
-        self.proc.start()
+        # The child is born ignoring Ctrl-C (an ignored signal stays ignored through exec, and
+        # Python then installs no KeyboardInterrupt handler): one still importing the job's
+        # modules when Ctrl-C comes would otherwise print a traceback. The parent ignores it
+        # only for the start itself.
+        main_thread = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+        try:
+            self.proc.start()
+        finally:
+            if main_thread:
+                signal.signal(signal.SIGINT, previous)
         child.close()
         self.ready = False
 
