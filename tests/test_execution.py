@@ -145,9 +145,21 @@ def test_a_slow_plan_fails_its_trial_only(in_process, tmp_path, bad_policy):
                           [t for t in _trials(in_process) if t["scene_seed"] != victim["scene_seed"]])
 
 
+# The interrupted run: long enough (21 trials of about a tenth of a second after the first) that
+# the signal lands mid-run even when the machine is slow to deliver it.
+LONGER = RunConfig(**{**SMALL.__dict__, "poses": 3, "limit": 7})
+
+
+@pytest.fixture(scope="module")
+def longer_in_process(tmp_path_factory):
+    out = tmp_path_factory.mktemp("longer")
+    run_benchmark(LONGER, out, show_progress=False)
+    return out
+
+
 def _bench_run(out: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "bench", "run", "--policy", "centroid", "--objects", "shapes", "--poses", "2",
-            "--limit", "3", "--robot", "floating", "--out", str(out), *extra]
+    return [sys.executable, "-m", "bench", "run", "--policy", "centroid", "--objects", "shapes", "--poses",
+            str(LONGER.poses), "--limit", str(LONGER.limit), "--robot", "floating", "--out", str(out), *extra]
 
 
 def _wait_for_lines(path: Path, n: int, proc: subprocess.Popen, timeout: float = 180) -> None:
@@ -160,20 +172,20 @@ def _wait_for_lines(path: Path, n: int, proc: subprocess.Popen, timeout: float =
 
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
-def test_an_interrupted_multi_worker_run_resumes_to_the_same_files(in_process, tmp_path, sig):
+def test_an_interrupted_multi_worker_run_resumes_to_the_same_files(longer_in_process, tmp_path, sig):
     out = tmp_path / "run"
     cmd = _bench_run(out, "--workers", "2")
     # its own process group, so that SIGINT reaches the workers too, as Ctrl-C in a terminal does
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
-    _wait_for_lines(out / "trials.jsonl", 1, proc)  # the first: these trials take a tenth of a second each
+    _wait_for_lines(out / "trials.jsonl", 1, proc)
     os.killpg(proc.pid, sig) if sig == signal.SIGINT else os.kill(proc.pid, sig)
     _, err = proc.communicate(timeout=60)
-    assert len((out / "trials.jsonl").read_text().splitlines()) < 6  # it really was interrupted
+    assert len((out / "trials.jsonl").read_text().splitlines()) < LONGER.poses * LONGER.limit  # it really was interrupted
     if sig == signal.SIGINT:
         assert proc.returncode == 130 and b"Traceback" not in err and b"resume" in err
     r = subprocess.run(cmd, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert _files(out) == _files(in_process)
+    assert _files(out) == _files(longer_in_process)
 
 
 class _Squares:
