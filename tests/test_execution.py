@@ -176,7 +176,10 @@ def test_an_interrupted_multi_worker_run_resumes_to_the_same_files(longer_in_pro
     out = tmp_path / "run"
     cmd = _bench_run(out, "--workers", "2")
     # its own process group, so that SIGINT reaches the workers too, as Ctrl-C in a terminal does
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    # Ctrl-C's default in the child even when these tests run as a background job (a shell starts
+    # those ignoring SIGINT, and the child would inherit that)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     _wait_for_lines(out / "trials.jsonl", 1, proc)
     os.killpg(proc.pid, sig) if sig == signal.SIGINT else os.kill(proc.pid, sig)
     _, err = proc.communicate(timeout=60)
