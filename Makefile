@@ -66,7 +66,7 @@ B := results/baselines
 ddnet-results: setup
 	$(BIN)/bench run --policy ddnet --objects ycb --robot ur5 --poses 5 --out $(B)/ddnet_ycb_ur5
 	$(BIN)/bench run --policy ddnet --objects ycb --robot floating --poses 5 --out $(B)/ddnet_ycb_floating
-	for v in ddnet-no-orientation ddnet-no-centre ddnet-no-matching; do \
+	for v in ddnet-strict ddnet-no-orientation ddnet-no-centre ddnet-no-matching; do \
 	  $(BIN)/bench run --policy $$v --objects ycb --robot ur5 --poses 5 --out $(B)/$${v}_ycb_ur5 || exit 1; done
 	for p in ddnet centroid random; do \
 	  $(BIN)/bench run --policy $$p --objects random --split $(DATA):test --robot ur5 --poses 2 --out $(B)/$${p}_random-test_ur5 || exit 1; \

@@ -101,9 +101,13 @@ POLICIES: dict[str, str | tuple[str, dict[str, str]]] = {
     "random": "policies.baselines:RandomAntipodal",
     "centroid": "policies.baselines:MaskCentroid",
     "ddnet": "policies.ddnet:DDNet",
-    "ddnet-no-orientation": ("policies.ddnet:DDNet", {"orientation_matching": "false"}),
-    "ddnet-no-centre": ("policies.ddnet:DDNet", {"centre_matching": "false"}),
-    "ddnet-no-matching": ("policies.ddnet:DDNet", {"orientation_matching": "false", "centre_matching": "false"}),
+    # The paper's grouping, which answers nothing when its matching leaves no pair, and the
+    # ablation of its steps (strict too, as in the paper).
+    "ddnet-strict": ("policies.ddnet:DDNet", {"fallback": "false"}),
+    "ddnet-no-orientation": ("policies.ddnet:DDNet", {"orientation_matching": "false", "fallback": "false"}),
+    "ddnet-no-centre": ("policies.ddnet:DDNet", {"centre_matching": "false", "fallback": "false"}),
+    "ddnet-no-matching": ("policies.ddnet:DDNet", {"orientation_matching": "false", "centre_matching": "false",
+                                                   "fallback": "false"}),
     "ggcnn": "policies.rectangle.policy:GGCNN",
     "grconvnet": "policies.rectangle.policy:GRConvNet",
     "dexnet": "policies.dexnet:DexNet",

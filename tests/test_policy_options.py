@@ -19,8 +19,18 @@ def test_options_parse_and_variants_preset_them() -> None:
         parse_policy_options(["nonsense"])
     path, opts = resolve_policy("ddnet-no-matching", {"top_k": "9"})
     assert path == "policies.ddnet:DDNet"
-    assert opts == {"orientation_matching": "false", "centre_matching": "false", "top_k": "9"}
+    assert opts == {"orientation_matching": "false", "centre_matching": "false", "fallback": "false", "top_k": "9"}
     assert all(isinstance(v, (str, tuple)) for v in POLICIES.values())
+
+
+def test_ddnet_falls_back_and_its_paper_variants_are_strict() -> None:
+    """The shipped `ddnet` answers when the grouping leaves no pair; `ddnet-strict` and the
+    ablation keep the paper's grouping, which may answer nothing."""
+    policy = load_policy("ddnet")
+    assert policy.decode_cfg.fallback
+    for name in ("ddnet-strict", "ddnet-no-orientation", "ddnet-no-centre", "ddnet-no-matching"):
+        assert not load_policy(name).decode_cfg.fallback, name
+    assert load_policy("ddnet-strict").decode_cfg.orientation_matching
 
 
 def test_options_are_typed_from_the_factory_signature(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -21,7 +21,7 @@ from bench.results.compare import compare_runs
 from bench.results.runs import CRASHED, FAILURE_REASONS, SUMMARY_FILE, TRIALS_FILE, format_rate, read_json, read_trials
 from bench.stats import wilson_interval
 
-POLICIES = ("ddnet", "ddnet-no-orientation", "ddnet-no-centre", "ddnet-no-matching", "grconvnet", "ggcnn",
+POLICIES = ("ddnet", "ddnet-strict", "ddnet-no-orientation", "ddnet-no-centre", "ddnet-no-matching", "grconvnet", "ggcnn",
             "dexnet", "dexnet-analytic", "centroid", "random")
 
 
@@ -62,17 +62,19 @@ def comparison_table(root: Path) -> str:
     return "\n".join(rows) + "\n"
 
 
-# The DD-Net paper's grouping ablation (Table: SGT on Jacquard), for the side-by-side table.
+# The DD-Net paper's grouping ablation (Table: SGT on Jacquard), for the side-by-side table. Its
+# rows are the paper's strict grouping (no fallback), against `ddnet-strict`, the full method.
 ABLATION = (("ddnet-no-matching", False, False, 52.5), ("ddnet-no-orientation", False, True, 55.1),
-            ("ddnet-no-centre", True, False, 85.6), ("ddnet", True, True, 89.4))
+            ("ddnet-no-centre", True, False, 85.6), ("ddnet-strict", True, True, 89.4))
+ABLATION_FULL = "ddnet-strict"
 
 
 def ablation_table(root: Path) -> str:
     rows = ["| orientation matching | centre matching | policy | here: YCB, UR5 | paper: SGT on Jacquard | "
-            "p vs `ddnet` (A-only:B-only) |", "|---|---|---|---|---|---|"]
+            f"p vs `{ABLATION_FULL}` (A-only:B-only) |", "|---|---|---|---|---|---|"]
     for name, orient, centre, paper in ABLATION:
         s = _summary(root / f"{name}_ycb_ur5")
-        p_value = "-" if name == "ddnet" else _p(root, name, "ddnet", "ycb_ur5")
+        p_value = "-" if name == ABLATION_FULL else _p(root, name, ABLATION_FULL, "ycb_ur5")
         rows.append(f"| {'yes' if orient else 'no'} | {'yes' if centre else 'no'} | `{name}` | {_rate(s)} | "
                     f"{paper:.1f}% | {p_value} |")
     return "\n".join(rows) + "\n"

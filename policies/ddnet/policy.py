@@ -25,15 +25,16 @@ SHIPPED_WEIGHTS = Path(__file__).parent / "weights"
 class DDNet:
     """Options (`--policy-opt KEY=VALUE`): weights (a folder from `bench train ddnet`;
     default: the shipped ones), orientation_matching, centre_matching, top_k,
-    orientation_threshold_deg, min_centre_score, fallback (when the matching leaves no pair,
-    answer the best orientation-matched pairs, else the best pairs: policies.ddnet.decode),
+    orientation_threshold_deg, min_centre_score, fallback (on by default: when the matching
+    leaves no pair, answer the best orientation-matched pairs, else the best pairs, rather than
+    nothing; policies.ddnet.decode; `ddnet-strict` is the paper's grouping without it),
     threads (torch CPU threads, 0: leave as is)."""
 
     shipped = SHIPPED_WEIGHTS  # where `bench train ddnet --install` puts the weights
 
     def __init__(self, weights: str = "", orientation_matching: bool = True, centre_matching: bool = True,
                  top_k: int = 70, orientation_threshold_deg: float = 30.0, min_centre_score: float = 0.1,
-                 fallback: bool = False, threads: int = 0) -> None:
+                 fallback: bool = True, threads: int = 0) -> None:
         folder = weights_folder(weights, self.shipped, "ddnet")
         config = read_config(folder)
         try:
