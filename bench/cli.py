@@ -173,6 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--decay-epochs", type=int, default=0, help="the epoch where the decay ends")
     p.add_argument("--snapshot-every", type=int, default=0, metavar="N",
                    help="also keep the weights every N epochs in OUT/snapshots/ (for `bench select`)")
+    p.add_argument("--validate-every", type=int, default=1, metavar="N",
+                   help="the rectangle-metric validation every N epochs (0: only after the last), always after the last")
     p = sub.add_parser("select", help=_help("select"))
     p.add_argument("policy", help="a trainable policy (ddnet, ggcnn, grconvnet, dexnet)")
     p.add_argument("run", help="a `bench train` output folder with snapshots/ (--snapshot-every N)")

@@ -134,6 +134,9 @@ def test_the_learning_curve_study_trains_each_point_and_resumes(shapes_data, tmp
     assert len(sizes) == 2 and sizes[0] < sizes[1]
     assert [p["iterations"] for p in doc["by_iterations"]] == sorted(p["iterations"] for p in doc["by_iterations"])
     assert len({p["trials"] for p in doc["by_size"] + doc["by_iterations"]}) == 1  # the same validation scenes
+    # The points are scored in simulation: the rectangle metric runs only after the last epoch.
+    history = json.loads((tmp_path / "curve" / "size_2" / "weights" / "training.json").read_text())["history"]
+    assert len(history) >= 2 and all("val_loss" not in h for h in history[:-1]) and "val_loss" in history[-1]
     assert main(args) == 0  # again: everything resumes, the same curve
     assert json.loads((tmp_path / "curve" / "curve.json").read_text()) == doc
     assert "validation success" in (tmp_path / "curve" / "curve.md").read_text()

@@ -26,7 +26,8 @@ def main(args: argparse.Namespace) -> int:
     cfg = loop.TrainConfig(epochs=args.epochs, seed=args.seed, device=args.device, threads=args.threads,
                            batch_size=args.batch_size, export=args.export, lr=args.lr,
                            warmup_epochs=args.warmup_epochs, decay=args.decay, decay_epochs=args.decay_epochs,
-                           snapshot_every=args.snapshot_every, max_train_images=args.max_train_images)
+                           snapshot_every=args.snapshot_every, max_train_images=args.max_train_images,
+                           validate_every=args.validate_every)
     out = Path(args.out or f"results/train/{args.policy}")
     data = [Path(d) for d in args.data]
     record = loop.train(task, data[0] if len(data) == 1 else data, out, cfg, resume=args.resume)

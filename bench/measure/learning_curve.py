@@ -34,8 +34,9 @@ def _train(policy: str, data: list[Path], out: Path, epochs: int, batch_size: in
     from policies.training.loop import CHECKPOINT, TrainConfig, train
 
     task = import_factory(policy, TRAINERS[policy])(model_opts)
+    # No rectangle-metric validation before the last epoch: the points are scored in simulation.
     cfg = TrainConfig(epochs=epochs, batch_size=batch_size, max_train_images=max_images,
-                      snapshot_every=snapshot_every, threads=threads, device=device)
+                      snapshot_every=snapshot_every, threads=threads, device=device, validate_every=0)
     return train(task, data[0] if len(data) == 1 else data, out, cfg, resume=(out / CHECKPOINT).is_file(),
                  show_progress=show_progress)
 

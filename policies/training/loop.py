@@ -62,6 +62,10 @@ class TrainConfig:
     min_lr_fraction: float = 0.01
     snapshot_every: int = 0  # keep OUT/snapshots/epoch_NNN every this many epochs (0: none)
     max_train_images: int = 0  # 0: every training image; else about this many, whole objects (subset_by_object)
+    # Validate (loss and rectangle metric) every this many epochs (0: never before the last),
+    # and always after the last. It costs a forward pass and a decode per validation image: on a small training subset
+    # more than the epoch's training (a learning curve's smallest size, 7 steps an epoch).
+    validate_every: int = 1
 
     def __post_init__(self) -> None:
         if self.decay not in DECAYS:
@@ -128,7 +132,7 @@ def dataset_record(data: Path) -> dict:
 
 # Settings that choose how a run executes or how long, not what an epoch computes: a run may
 # be resumed on another machine or device, with other threads, and extended or cut short.
-_EXECUTION = ("epochs", "threads", "device", "export", "snapshot_every")
+_EXECUTION = ("epochs", "threads", "device", "export", "snapshot_every", "validate_every")
 
 
 def _what_counts(identity: dict) -> dict:
@@ -243,12 +247,14 @@ def train(task: TrainTask, data: Path | list[Path], out: Path, cfg: TrainConfig,
                             val=f"{state['best']['score']:.3f}" if state["best"] else "-")
             bar.update(1)
         model.eval()
-        with torch.no_grad():
-            figures = task.validate(model, val_set, device)
-        entry = {"epoch": epoch + 1, "train_loss": round(float(np.mean(losses)), 5),
-                 **{k: round(float(v), 5) for k, v in figures.items()}}
+        entry = {"epoch": epoch + 1, "train_loss": round(float(np.mean(losses)), 5)}
+        validating = epoch + 1 == cfg.epochs or (cfg.validate_every > 0 and (epoch + 1) % cfg.validate_every == 0)
+        if validating:
+            with torch.no_grad():
+                figures = task.validate(model, val_set, device)
+            entry.update({k: round(float(v), 5) for k, v in figures.items()})
         state["history"].append(entry)
-        if state["best"] is None or figures["score"] > state["best"]["score"]:
+        if validating and (state["best"] is None or figures["score"] > state["best"]["score"]):
             state["best"] = entry
             state["best_state"] = copy.deepcopy({k: v.cpu() for k, v in model.state_dict().items()})
         state["epoch"] = epoch + 1
