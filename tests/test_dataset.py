@@ -88,6 +88,47 @@ def test_object_wise_split_never_leaks():
     assert len(iw["test"]) == 8  # 4:1
 
 
+def test_an_extended_data_set_keeps_its_split():
+    """More objects and more scenes per object: the earlier objects and images keep their
+    sides (a network trained on the small set never meets its training objects in the large
+    set's test split); the new objects are split 4:1 among themselves."""
+    small = [(f"obj{o:02d}", f"obj{o:02d}/{k}_x") for o in range(20) for k in range(2)]
+    large = [(f"obj{o:02d}", f"obj{o:02d}/{k}_x") for o in range(60) for k in range(4)]
+    before = make_splits(small, seed=0)
+    after = make_splits(large, seed=0, earlier=before)
+    for name in ("train", "val", "test"):
+        assert set(before["object_wise"]["objects"][name]) <= set(after["object_wise"]["objects"][name])
+        assert set(before["object_wise"]["images"][name]) <= set(after["object_wise"]["images"][name])
+        assert set(before["image_wise"]["images"][name]) <= set(after["image_wise"]["images"][name])
+    side = {o: n for n, objs in after["object_wise"]["objects"].items() for o in objs}
+    assert all(i in after["object_wise"]["images"][side[o]] for o, i in large)  # new scenes join their object
+    new_test = set(after["object_wise"]["objects"]["test"]) - set(before["object_wise"]["objects"]["test"])
+    assert len(new_test) == 8  # 20% of the 40 new objects
+    assert make_splits(large, seed=0) != after  # split afresh, the earlier objects would move
+    assert make_splits(small, seed=0, earlier=before) == before
+
+
+def test_generate_keeps_the_split_a_folder_already_has(dataset, tmp_path):
+    """`bench dataset` writing a folder's splits.json again (resumed or extended) keeps the
+    sides the folder had: here an object moved by hand to test stays there."""
+    import shutil
+
+    folder = tmp_path / "again"
+    shutil.copytree(dataset, folder)
+    splits = json.loads((folder / "splits.json").read_text())
+    ow = splits["object_wise"]
+    moved = ow["objects"]["train"][0]
+    ow["objects"]["train"].remove(moved)
+    ow["objects"]["test"].append(moved)
+    images = [i for i in ow["images"]["train"] if i.startswith(f"{moved}/")]
+    ow["images"]["train"] = [i for i in ow["images"]["train"] if i not in images]
+    ow["images"]["test"] += images
+    (folder / "splits.json").write_text(json.dumps(splits))
+    generate(SMALL, folder, show_progress=False)  # every image is there: only the files at the end are written
+    kept = json.loads((folder / "splits.json").read_text())["object_wise"]
+    assert moved in kept["objects"]["test"] and set(images) <= set(kept["images"]["test"])
+
+
 def _tree(root: Path) -> dict[str, bytes]:
     skip = {"generation_stats.json", "dataset.json", "timings.jsonl", "starts.jsonl"}  # timings, starts, the commit
     return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file() and p.name not in skip}

@@ -33,7 +33,7 @@ from bench.grasp import Rectangle
 from bench.labelling.sampler import SamplerConfig, sample_candidates
 from bench.objects.sets import ObjectSpec, resolve_set
 from bench.provenance import package_versions
-from bench.results.runs import SCENES_FILE, TIMINGS_FILE, file_safe, is_crashed, read_trials
+from bench.results.runs import SCENES_FILE, TIMINGS_FILE, file_safe, is_crashed, read_json, read_trials
 from bench.sim.object_sim import ObjectSim
 from bench.sim.robot.gripper import JAW_SIZES
 from bench.sim.scene import SceneConfig, scene_seed
@@ -199,7 +199,8 @@ def generate(cfg: DatasetConfig, out: Path, execution: ExecConfig | None = None,
     wall = time.perf_counter() - t0
     rows = folder.finalize(order)
     records = [r for r in rows if "skipped" not in r]
-    splits = make_splits([(r["object"], f"{r['folder']}/{r['image']}") for r in records], cfg.seed)
+    earlier = read_json(out / SPLITS_FILE) if (out / SPLITS_FILE).is_file() else None  # an extended set keeps its split
+    splits = make_splits([(r["object"], f"{r['folder']}/{r['image']}") for r in records], cfg.seed, earlier)
     _write_atomic(out / SPLITS_FILE, lambda p: p.write_text(json.dumps(splits, indent=1) + "\n"))
     skipped = {f"{r['object']} {r['pose']}": f"{r['skipped']}: {r['detail']}" for r in rows
                if "skipped" in r and not is_crashed(r)}
