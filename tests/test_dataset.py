@@ -9,6 +9,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from bench.commands.eval_rect import RectEvalConfig, eval_rect
@@ -71,6 +72,21 @@ def test_a_replayed_positive_succeeds_and_a_replayed_negative_fails(dataset):
             assert not out["success"] and out["reason"] == "empty"
             return
     pytest.fail("no negative with reason 'empty' in the small dataset")
+
+
+def test_framing_counts_objects_cut_by_the_border_or_out_of_view(dataset):
+    from bench.data.framing import framing_warning, mask_framing
+
+    mask = np.zeros((8, 8), np.uint8)
+    assert mask_framing(mask) == "out_of_view"
+    mask[3:5, 3:5] = 255
+    assert mask_framing(mask) == "whole"
+    mask[3:5, 0] = 255
+    assert mask_framing(mask) == "cut"
+    framing = json.loads((dataset / "dataset.json").read_text())["framing"]
+    assert framing["all"] == {"whole": 6, "cut": 0, "out_of_view": 0}  # the shapes fit the view
+    assert framing_warning(dataset, framing["all"]) is None
+    assert "2 of 6 images" in framing_warning(dataset, {"whole": 4, "cut": 1, "out_of_view": 1})
 
 
 def test_object_wise_split_never_leaks():

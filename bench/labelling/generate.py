@@ -17,6 +17,7 @@ line is in scenes.jsonl, and a rerun redoes only what is missing.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -26,6 +27,7 @@ import numpy as np
 
 from bench.cache import write_atomic as _write_atomic
 from bench.camera import metres_to_px, object_depth
+from bench.data.framing import data_framing, framing_warning
 from bench.data.splits import SPLITS_FILE, make_splits
 from bench.errors import BenchError
 from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
@@ -208,8 +210,12 @@ def generate(cfg: DatasetConfig, out: Path, execution: ExecConfig | None = None,
     meta = {"config": config_doc, "seed": cfg.seed, "versions": package_versions(), **folder.provenance(),
             "images": len(records), "candidates": sum(r["candidates"] for r in records),
             "positives": sum(r["positives"] for r in records), "grasp_lines": sum(r["grasp_lines"] for r in records),
-            "rejected": skipped, "crashed": len(crashed), "crashed_units": crashed}
+            "rejected": skipped, "crashed": len(crashed), "crashed_units": crashed,
+            "framing": data_framing(out, records)}
     _write_atomic(out / "dataset.json", lambda p: p.write_text(json.dumps(meta, indent=1) + "\n"))
+    warning = framing_warning(out, meta["framing"]["all"])
+    if warning:
+        print(f"warning: {warning}", file=sys.stderr)
     work_s = sum(r.get("seconds", 0.0) for r in read_trials(out / TIMINGS_FILE))
     stats_doc = {"this_run": {"images": todo, "candidates": n_cand, "wall_s": round(wall, 1),
                               "execution": execution.describe(), "retried": stats.retried, "crashed": stats.crashed,
