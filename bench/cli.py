@@ -178,7 +178,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("select", help=_help("select"))
     p.add_argument("policy", help="a trainable policy (ddnet, ggcnn, grconvnet, dexnet)")
     p.add_argument("run", help="a `bench train` output folder with snapshots/ (--snapshot-every N)")
-    p.add_argument("--data", required=True, help="the data set it was trained on (its validation objects are run)")
+    p.add_argument("--data", required=True, action="append",
+                   help="the data set it was trained on (its validation objects are run); repeat it for each of several")
     p.add_argument("--split", default="val", choices=["val", "test", "train"])
     p.add_argument("--min-scenes", type=int, default=200, help="poses per object enough for this many scenes")
     p.add_argument("--robot", choices=list(ROBOTS), default="ur5")

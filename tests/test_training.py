@@ -55,7 +55,8 @@ def test_snapshots_resumes_and_selection_by_simulated_success(shapes_data, tmp_p
     doc = json.loads((run / "selection.json").read_text())
     assert set(doc["candidates"]) == {"epoch_001", "epoch_002", "final"}
     trials = {r["trials"] + r["unsettled"] for r in doc["candidates"].values()}
-    assert trials == {doc["validation_objects"] * doc["poses"]} and doc["validation_objects"] * doc["poses"] >= 2
+    scenes = doc["validation"][0]["validation_objects"] * doc["validation"][0]["poses"]
+    assert trials == {scenes} and scenes >= 2
     best = max(r["successes"] for r in doc["candidates"].values())
     assert doc["candidates"][doc["chosen"]]["successes"] == best
     chosen = Path(doc["candidates"][doc["chosen"]]["weights"])
@@ -64,7 +65,7 @@ def test_snapshots_resumes_and_selection_by_simulated_success(shapes_data, tmp_p
     assert selected["selection"]["chosen"] == doc["chosen"] and selected["exported_epoch"] == doc["chosen_epoch"]
     # Every candidate ran on the same scenes.
     seeds = [sorted((json.loads(line)["object"], json.loads(line)["scene_seed"])
-                    for line in (Path(r["run"]) / "trials.jsonl").read_text().splitlines())
+                    for line in (Path(r["runs"][0]) / "trials.jsonl").read_text().splitlines())
              for r in doc["candidates"].values()]
     assert all(s == seeds[0] for s in seeds)
 
@@ -120,6 +121,16 @@ def test_training_on_two_data_sets_uses_both(shapes_data, tmp_path):
     assert two["split"]["train_images"] == 2 * one["split"]["train_images"]
     assert two["split"]["train_objects"] == 2 * one["split"]["train_objects"]
     assert len(two["dataset"]["parts"]) == 2
+    # Selection on both sets' validation objects: a candidate's count is the sum over the sets.
+    run = tmp_path / "two"
+    assert main(["select", "ddnet", str(run), "--data", str(shapes_data), "--data", str(other), "--min-scenes", "2",
+                 "--workers", "0"]) == 0
+    doc = json.loads((run / "selection.json").read_text())
+    final = doc["candidates"]["final"]
+    assert len(doc["validation"]) == 2 and len(final["runs"]) == 2
+    per_set = [json.loads((Path(r) / "summary.json").read_text()) for r in final["runs"]]
+    assert final["successes"] == sum(s["successes"] for s in per_set)
+    assert final["trials"] == sum(s["trials"] for s in per_set)
 
 
 def test_the_learning_curve_study_trains_each_point_and_resumes(shapes_data, tmp_path):

@@ -4,8 +4,10 @@ A rectangle metric on a few dozen validation images is too noisy to pick an epoc
 image is 1.6 points at 64). Instead every snapshot the run kept (`bench train --snapshot-every
 N`: RUN/snapshots/epoch_NNN), and its final weights, are run as the policy on the data set's
 validation objects, enough poses for at least `min_scenes` scenes (UR5 by default), all on the
-same scenes. The snapshot with the most successes wins (ties: the later epoch, trained longer);
-each run folder (RUN/selection/epoch_NNN) resumes like any `bench run`. The chosen weights go
+same scenes. With several `--data` sets (a training on their union), each set's validation
+objects are run, and a candidate's successes are the sum over the sets. The snapshot with the
+most successes wins (ties: the later epoch, trained longer); each run folder
+(RUN/selection/LABEL, or RUN/selection/SET/LABEL with several sets) resumes like any `bench run`. The chosen weights go
 to RUN/selected/ with the training record extended by the selection; `--install` ships them.
 """
 
@@ -79,33 +81,45 @@ def run_on_validation(base, weights: Path, out: Path, show_progress: bool = True
                          show_progress=show_progress, save_observations=False, execution=execution)
 
 
-def select(policy: str, run: Path, data: Path, cfg: SelectConfig, show_progress: bool = True,
+def select(policy: str, run: Path, data: Path | list[Path], cfg: SelectConfig, show_progress: bool = True,
            execution=None) -> dict:
     """Run every candidate on the same validation scenes, pick one, export it (module docstring).
-    `execution`: a bench.execution.ExecConfig (workers), which changes no result."""
+    `data`: one data set or several; `execution`: a bench.execution.ExecConfig (workers), which
+    changes no result."""
     from bench.results.compare import compare_runs
+    from bench.stats import mcnemar_exact
 
-    run, data = Path(run), Path(data)
+    run = Path(run)
+    sets = [Path(d) for d in data] if isinstance(data, (list, tuple)) else [Path(data)]
     found = candidates(run)
-    base, n_objects = validation_config(policy, data, cfg)
-    results = {}
+    bases = [(d, *validation_config(policy, d, cfg)) for d in sets]
+    results: dict[str, dict] = {}
     for label, weights in found.items():
-        out = run / "selection" / label
-        summary = run_on_validation(base, weights, out, show_progress, execution)
-        if summary.get("crashed"):  # a harness fault must not decide between two snapshots
-            raise BenchError(f"{out}: {summary['crashed']} trials crashed (see its trials.jsonl); run the same "
-                             "command again to retry them")
-        results[label] = {"weights": str(weights), "run": str(out), "successes": summary["successes"],
-                          "trials": summary["trials"], "unsettled": len(summary.get("unsettled_scenes", []))}
+        r = {"weights": str(weights), "runs": [], "successes": 0, "trials": 0, "unsettled": 0}
+        for d, base, _ in bases:
+            out = run / "selection" / (label if len(sets) == 1 else f"{d.name}/{label}")
+            summary = run_on_validation(base, weights, out, show_progress, execution)
+            if summary.get("crashed"):  # a harness fault must not decide between two snapshots
+                raise BenchError(f"{out}: {summary['crashed']} trials crashed (see its trials.jsonl); run the same "
+                                 "command again to retry them")
+            r["runs"].append(str(out))
+            r["successes"] += summary["successes"]
+            r["trials"] += summary["trials"]
+            r["unsettled"] += len(summary.get("unsettled_scenes", []))
+        results[label] = r
     order = sorted(results, key=lambda k: (results[k]["successes"], _epoch_of(k, run)))
     chosen = order[-1]
-    doc = {"policy": policy, "data": str(data), "split": cfg.split, "objects": base.objects,
-           "validation_objects": n_objects, "poses": base.poses, "robot": cfg.robot, "seed": cfg.seed,
+    doc = {"policy": policy, "data": [str(d) for d in sets] if len(sets) > 1 else str(sets[0]), "split": cfg.split,
+           "validation": [{"data": str(d), "objects": base.objects, "validation_objects": n, "poses": base.poses}
+                          for d, base, n in bases],
+           "validation_objects": sum(n for _, _, n in bases), "robot": cfg.robot, "seed": cfg.seed,
            "candidates": results, "chosen": chosen, "chosen_epoch": _epoch_of(chosen, run)}
     if chosen != "final" and "final" in results:
-        cmp = compare_runs(Path(results[chosen]["run"]), Path(results["final"]["run"]), allow_partial=True)
-        doc["chosen_vs_final"] = {"p_value": cmp["p_value"], "chosen_only": cmp["table"]["a_only"],
-                                  "final_only": cmp["table"]["b_only"]}
+        pairs = [compare_runs(Path(a), Path(b), allow_partial=True)
+                 for a, b in zip(results[chosen]["runs"], results["final"]["runs"])]
+        chosen_only, final_only = sum(c["table"]["a_only"] for c in pairs), sum(c["table"]["b_only"] for c in pairs)
+        doc["chosen_vs_final"] = {"p_value": mcnemar_exact(chosen_only, final_only), "chosen_only": chosen_only,
+                                  "final_only": final_only}
     _export(found[chosen], run, doc)
     (run / SELECTION_FILE).write_text(json.dumps(doc, indent=2) + "\n")
     return doc
@@ -140,11 +154,13 @@ def main(args: argparse.Namespace) -> int:
     if args.policy not in TRAINERS:
         raise BenchError(f"no training task for '{args.policy}' (trainable: {', '.join(TRAINERS)})")
     cfg = SelectConfig(split=args.split, min_scenes=args.min_scenes, robot=args.robot, seed=args.seed)
-    doc = select(args.policy, Path(args.run), Path(args.data), cfg, execution=execution_config(args))
+    data = [Path(d) for d in args.data]
+    doc = select(args.policy, Path(args.run), data if len(data) > 1 else data[0], cfg, execution=execution_config(args))
     for label, r in doc["candidates"].items():
         print(f"{label}: {r['successes']}/{r['trials']}")
-    print(f"chosen: {doc['chosen']} (epoch {doc['chosen_epoch']}); {doc['validation_objects']} validation objects x "
-          f"{doc['poses']} poses; weights in {Path(args.run) / 'selected'}/")
+    scenes = "; ".join(f"{v['data']}: {v['validation_objects']} validation objects x {v['poses']} poses"
+                       for v in doc["validation"])
+    print(f"chosen: {doc['chosen']} (epoch {doc['chosen_epoch']}); {scenes}; weights in {Path(args.run) / 'selected'}/")
     if "chosen_vs_final" in doc:
         print("against the final epoch: " + json.dumps(doc["chosen_vs_final"]))
     if args.install:
