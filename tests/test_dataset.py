@@ -89,6 +89,14 @@ def test_framing_counts_objects_cut_by_the_border_or_out_of_view(dataset):
     assert "2 of 6 images" in framing_warning(dataset, {"whole": 4, "cut": 1, "out_of_view": 1})
 
 
+def test_an_object_set_is_checked_for_framing_before_labelling(capsys):
+    from bench.measure.framing import main
+
+    assert main(["--objects", "shapes", "--limit", "2", "--scenes", "1"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["all"] == {"whole": 2, "cut": 0, "out_of_view": 0} and doc["left_out"] == {}
+
+
 def test_object_wise_split_never_leaks():
     images = [(f"obj{i % 7}", f"obj{i % 7}/{i}_x") for i in range(40)]
     s = make_splits(images, seed=3)
