@@ -12,7 +12,7 @@ OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 DATA ?= data/random400
 EPOCHS ?= 40
 
-.PHONY: setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-stability perf-judge perf-dataset byo-results sensitivity data train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean
+.PHONY: setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-stability perf-judge perf-dataset byo-results sensitivity data data-household curve-ddnet train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -55,6 +55,18 @@ perf: setup
 # The learned policies' training data: 400 `random` objects x 2 scenes, 48 labelled candidates each.
 data: setup
 	$(BIN)/bench dataset --objects random --scenes-per-object 2 --limit 400 --candidates 48 --out $(DATA)
+
+# The household training objects, sized to fit the camera (README, Object sets); a larger
+# --scenes-per-object extends the folder in place and keeps its split. About 13 s an image on one core.
+HOUSEHOLD ?= data/household300g
+data-household: setup
+	$(BIN)/bench dataset --objects household --units graspable --scenes-per-object 1 --candidates 48 --out $(HOUSEHOLD)
+
+# DD-Net's learning curve on $(DATA) (README, Learned policies): 4 training sizes at 1000 steps and
+# 4 iteration points on every image, each scored on the validation objects; resumes. About 80 min.
+curve-ddnet: setup
+	$(BIN)/python -m bench.measure.learning_curve ddnet --data $(DATA) --out results/curves/ddnet \
+	  --sizes 72,144,287,574 --iterations 1000 --iteration-points 500,1000,2000,4000 --threads 1
 
 # Train a learned policy on $(DATA); RESUME=1 continues results/train/$(POLICY)/checkpoint.pt.
 train: setup
