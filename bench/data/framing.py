@@ -12,6 +12,7 @@ import argparse
 import json
 import sys
 from collections import Counter
+from collections.abc import Iterable
 from pathlib import Path
 
 import cv2
@@ -31,18 +32,25 @@ def mask_framing(mask: np.ndarray) -> str:
     return "cut" if m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any() else "whole"
 
 
-def data_framing(folder: Path, records: list[dict]) -> dict[str, dict[str, int]]:
-    """Counts of each framing over the records' masks, in all and per object kind."""
+def tally(framings: Iterable[tuple[str, str]]) -> dict[str, dict[str, int]]:
+    """(object id, framing) pairs counted in all and per object kind (the id before its last `_`)."""
     total: Counter = Counter()
     kinds: dict[str, Counter] = {}
-    for r in records:
-        mask = cv2.imread(str(Path(folder) / r["folder"] / f"{r['image']}_mask.png"), cv2.IMREAD_GRAYSCALE)
-        if mask is None:
-            continue
-        f = mask_framing(mask)
+    for object_id, f in framings:
         total[f] += 1
-        kinds.setdefault(r["object"].rsplit("_", 1)[0] if "_" in r["object"] else "all", Counter())[f] += 1
+        kinds.setdefault(object_id.rsplit("_", 1)[0] if "_" in object_id else "all", Counter())[f] += 1
     return {"all": _counts(total), "by_kind": {k: _counts(c) for k, c in sorted(kinds.items())}}
+
+
+def data_framing(folder: Path, records: list[dict]) -> dict[str, dict[str, int]]:
+    """The framing of every record's mask, tallied."""
+    def framings():
+        for r in records:
+            mask = cv2.imread(str(Path(folder) / r["folder"] / f"{r['image']}_mask.png"), cv2.IMREAD_GRAYSCALE)
+            if mask is not None:
+                yield r["object"], mask_framing(mask)
+
+    return tally(framings())
 
 
 def _counts(c: Counter) -> dict[str, int]:

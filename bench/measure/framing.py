@@ -12,10 +12,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections import Counter
 
 from bench.commands.common import add_physics_arguments, scene_config
-from bench.data.framing import FRAMINGS, framing_warning, mask_framing
+from bench.data.framing import framing_warning, mask_framing, tally
 from bench.errors import BenchError
 from bench.objects.sets import resolve_set
 from bench.sim.object_sim import ObjectSim
@@ -24,31 +23,27 @@ from bench.sim.scene import SceneConfig, UnsettledScene, scene_seed
 
 def measure(objects: str, units: str | None, scene: SceneConfig, scenes: int = 1, seed: int = 0,
             limit: int = 0, camera: str = "graspbench") -> dict:
-    total: Counter = Counter()
-    kinds: dict[str, Counter] = {}
     left_out: dict[str, str] = {}
     specs = resolve_set(objects, units)
-    for spec in specs[:limit] if limit else specs:
-        try:
-            sim = ObjectSim.open(spec, scene)
-        except BenchError as exc:
-            left_out[spec.id] = str(getattr(exc, "problem", exc))
-            continue
-        for k in range(scenes):
+
+    def framings():
+        for spec in specs[:limit] if limit else specs:
             try:
-                _, obs = sim.observe(scene_seed(seed, spec.id, k))
-            except UnsettledScene:
-                left_out[f"{spec.id} {k}"] = "never at rest"
+                sim = ObjectSim.open(spec, scene)
+            except BenchError as exc:
+                left_out[spec.id] = str(getattr(exc, "problem", exc))
                 continue
-            f = mask_framing(obs.mask)
-            total[f] += 1
-            kinds.setdefault(spec.id.rsplit("_", 1)[0] if "_" in spec.id else "all", Counter())[f] += 1
+            for k in range(scenes):
+                try:
+                    _, obs = sim.observe(scene_seed(seed, spec.id, k))
+                except UnsettledScene:
+                    left_out[f"{spec.id} {k}"] = "never at rest"
+                    continue
+                yield spec.id, mask_framing(obs.mask)
+
+    counts = tally(framings())
     return {"objects": objects, "units": units, "camera": camera, "scenes_per_object": scenes, "seed": seed,
-            "all": _counts(total), "by_kind": {k: _counts(c) for k, c in sorted(kinds.items())}, "left_out": left_out}
-
-
-def _counts(c: Counter) -> dict[str, int]:
-    return {name: c.get(name, 0) for name in FRAMINGS}
+            **counts, "left_out": left_out}
 
 
 def main(argv: list[str] | None = None) -> int:
