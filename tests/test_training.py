@@ -148,6 +148,8 @@ def test_the_learning_curve_study_trains_each_point_and_resumes(shapes_data, tmp
     # The points are scored in simulation: the rectangle metric runs only after the last epoch.
     history = json.loads((tmp_path / "curve" / "size_2" / "weights" / "training.json").read_text())["history"]
     assert len(history) >= 2 and all("val_loss" not in h for h in history[:-1]) and "val_loss" in history[-1]
+    assert all("train_loss" in p for p in doc["by_size"] + doc["by_iterations"])
+    assert "val_loss" in doc["by_iterations"][-1] and all("val_loss" in p for p in doc["by_size"])
     assert main(args) == 0  # again: everything resumes, the same curve
     assert json.loads((tmp_path / "curve" / "curve.json").read_text()) == doc
     assert "validation success" in (tmp_path / "curve" / "curve.md").read_text()

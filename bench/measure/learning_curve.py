@@ -68,7 +68,7 @@ def study(policy: str, data: list[Path], out: Path, sizes: list[int], iterations
         summary = run_on_validation(base, folder / "weights", folder / "validation", show_progress, execution)
         doc["by_size"].append(_point(summary, train_images=record["split"]["train_images"],
                                      train_objects=record["split"]["train_objects"], epochs=record["epochs"],
-                                     iterations=steps))
+                                     iterations=steps, **_losses(record["history"], record["epochs"])))
         _write(out, doc)
     if iteration_points:
         folder = out / "iterations"
@@ -84,10 +84,18 @@ def study(policy: str, data: list[Path], out: Path, sizes: list[int], iterations
         for e in epochs:
             weights = folder / "snapshots" / f"epoch_{e:03d}"
             summary = run_on_validation(base, weights, folder / "validation" / f"epoch_{e:03d}", show_progress, execution)
-            doc["by_iterations"].append(_point(summary, epochs=e, iterations=e * steps_per_epoch, train_images=n_images))
+            doc["by_iterations"].append(_point(summary, epochs=e, iterations=e * steps_per_epoch, train_images=n_images,
+                                               **_losses(record["history"], e)))
             _write(out, doc)
     _write(out, doc)
     return doc
+
+
+def _losses(history: list[dict], epoch: int) -> dict:
+    """The training loss of epoch `epoch`, and its validation loss where that epoch was validated:
+    the loss still falling while the success stays flat says the objective is not what binds."""
+    entry = next((h for h in history if h["epoch"] == epoch), {})
+    return {k: entry[k] for k in ("train_loss", "val_loss") if k in entry}
 
 
 def _count_train_images(data: list[Path]) -> int:
@@ -113,15 +121,21 @@ def curve_table(doc: dict) -> str:
     """The two curves as markdown tables (the README's learning-curve rows)."""
     v = doc["validation"]
     lines = [f"Validation: {v['validation_objects']} `{v['objects']}` objects x {v['poses']} poses, {v['robot']}.", "",
-             "| training images (objects) | iterations | validation success |", "|---|---|---|"]
+             "| training images (objects) | iterations | training loss | validation loss | validation success |",
+             "|---|---|---|---|---|"]
     for p in doc["by_size"]:
-        lines.append(f"| {p['train_images']} ({p['train_objects']}) | {p['iterations']} | "
-                     f"{format_rate(p['successes'], p['trials'], tuple(p['ci95']), label='')} |")
-    lines += ["", "| iterations (epochs) | training images | validation success |", "|---|---|---|"]
+        lines.append(f"| {p['train_images']} ({p['train_objects']}) | {p['iterations']} | {_loss(p, 'train_loss')} | "
+                     f"{_loss(p, 'val_loss')} | {format_rate(p['successes'], p['trials'], tuple(p['ci95']), label='')} |")
+    lines += ["", "| iterations (epochs) | training images | training loss | validation loss | validation success |",
+              "|---|---|---|---|---|"]
     for p in doc["by_iterations"]:
-        lines.append(f"| {p['iterations']} ({p['epochs']}) | {p['train_images']} | "
-                     f"{format_rate(p['successes'], p['trials'], tuple(p['ci95']), label='')} |")
+        lines.append(f"| {p['iterations']} ({p['epochs']}) | {p['train_images']} | {_loss(p, 'train_loss')} | "
+                     f"{_loss(p, 'val_loss')} | {format_rate(p['successes'], p['trials'], tuple(p['ci95']), label='')} |")
     return "\n".join(lines) + "\n"
+
+
+def _loss(point: dict, key: str) -> str:
+    return f"{point[key]:.3f}" if key in point else "-"
 
 
 def _ints(text: str) -> list[int]:
