@@ -45,7 +45,9 @@ def test_snapshots_resumes_and_selection_by_simulated_success(shapes_data, tmp_p
              "--model-opt", "input_size=64", "--model-opt", "channels=16", "--model-opt", "depth=2",
              "--snapshot-every", "1", "--warmup-epochs", "0.5", "--decay", "cosine", "--decay-epochs", "3"]
     assert main(train + ["--epochs", "1"]) == 0
-    assert main(train + ["--epochs", "2", "--resume"]) == 0
+    # Resumed with the data's path written another way: the same data, so the same run.
+    other_spelling = ["--data", f"{shapes_data}/../{shapes_data.name}"]
+    assert main(train[:2] + other_spelling + train[4:] + ["--epochs", "2", "--resume"]) == 0
     record = json.loads((run / "weights" / "training.json").read_text())
     assert [r["at_epoch"] for r in record["resumes"]] == [1]  # every resume is in the record
     assert record["train"]["decay"] == "cosine" and record["train"]["warmup_epochs"] == 0.5

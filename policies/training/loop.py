@@ -136,9 +136,12 @@ _EXECUTION = ("epochs", "threads", "device", "export", "snapshot_every", "valida
 
 
 def _what_counts(identity: dict) -> dict:
-    # A checkpoint made before a setting existed ran with its default.
+    # A checkpoint made before a setting existed ran with its default; one that recorded its
+    # data by a relative path meant it from the working folder.
     train = {**asdict(TrainConfig()), **identity.get("train", {})}
-    return {**identity, "train": {k: v for k, v in train.items() if k not in _EXECUTION}}
+    data = identity.get("data")
+    data = [str(Path(d).resolve()) for d in data] if isinstance(data, list) else str(Path(str(data)).resolve())
+    return {**identity, "train": {k: v for k, v in train.items() if k not in _EXECUTION}, "data": data}
 
 
 def _tagged(images: list[TrainingImage], folder: Path, n_sets: int) -> list[TrainingImage]:
@@ -183,8 +186,11 @@ def train(task: TrainTask, data: Path | list[Path], out: Path, cfg: TrainConfig,
     folders = [Path(d) for d in data] if isinstance(data, (list, tuple)) else [Path(data)]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    # The data by absolute path: a run resumed from another working folder, or with the path
+    # written another way, still matches its checkpoint.
+    paths = [str(f.resolve()) for f in folders]
     identity = {"task": task.name, "task_config": task.config(), "train": asdict(cfg),
-                "data": str(folders[0]) if len(folders) == 1 else [str(f) for f in folders]}
+                "data": paths[0] if len(paths) == 1 else paths}
     identity = json.loads(json.dumps(identity))
     ckpt_path = out / CHECKPOINT
     if ckpt_path.is_file() and not resume:
