@@ -116,7 +116,7 @@ def test_readme_tables_are_rewritten_between_their_markers(tmp_path: Path) -> No
     out = fill_markers(text, tmp_path)  # no runs: every cell is "-"
     assert out.startswith("intro\n<!-- bench.results.tables:ablation -->\n| orientation matching")
     assert "stale table" not in out and out.endswith("<!-- /bench.results.tables -->\noutro\n")
-    assert "| `ddnet` | - |" in out
+    assert "| `ddnet-strict` | - |" in out  # the full method of the ablation is the strict grouping
     assert fill_markers(out, tmp_path) == out
     with pytest.raises(BenchError, match="unknown table 'nope'"):
         fill_markers("<!-- bench.results.tables:nope -->\n<!-- /bench.results.tables -->", tmp_path)
