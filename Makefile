@@ -57,7 +57,7 @@ data: setup
 	$(BIN)/bench dataset --objects random --scenes-per-object 2 --limit 400 --candidates 48 --out $(DATA)
 
 # The household training objects, sized to fit the camera (README, Object sets); a larger
-# --scenes-per-object extends the folder in place and keeps its split. About 13 s an image on one core.
+# --scenes-per-object extends the folder in place and keeps its split. About 20 s an image on one core.
 HOUSEHOLD ?= data/household300g
 data-household: setup
 	$(BIN)/bench dataset --objects household --units graspable --scenes-per-object 1 --candidates 48 --out $(HOUSEHOLD)
