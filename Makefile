@@ -63,7 +63,7 @@ data-household: setup
 	$(BIN)/bench dataset --objects household --units graspable --scenes-per-object 1 --candidates 48 --out $(HOUSEHOLD)
 
 # DD-Net's learning curve on $(DATA) (README, Learned policies): 4 training sizes at 1000 steps and
-# 4 iteration points on every image, each scored on the validation objects; resumes. About 80 min.
+# 4 iteration points on every image, each scored on the validation objects; resumes. About 100 min on one core.
 curve-ddnet: setup
 	$(BIN)/python -m bench.measure.learning_curve ddnet --data $(DATA) --out results/curves/ddnet \
 	  --sizes 72,144,287,574 --iterations 1000 --iteration-points 500,1000,2000,4000 --threads 1
