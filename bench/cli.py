@@ -127,6 +127,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_execution(p)
     p.add_argument("--candidates", type=int, default=100, help="grasp candidates per image")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--rerender", default="", metavar="SRC",
+                   help="re-render the labelled data set SRC through --camera and --appearance instead of labelling: "
+                        "its scenes, labels and split carried over, no trial run (objects, poses, physics: SRC's)")
     p = sub.add_parser("eval-rect", help=_help("eval-rect"))
     p.add_argument("--policy", default="centroid")
     add_policy_opt(p)

@@ -15,7 +15,7 @@ from bench.data.jacquard import write_grasps_txt  # noqa: E402
 from bench.errors import BenchError  # noqa: E402
 from bench.grasp import Rectangle  # noqa: E402
 from policies.ddnet.decode import DecodeConfig, Peaks, decode, group  # noqa: E402
-from policies.ddnet.labels import paint_targets  # noqa: E402
+from policies.ddnet.labels import paint_negatives, paint_targets  # noqa: E402
 from policies.ddnet.loss import focal_loss  # noqa: E402
 from policies.ddnet.model import DDNetModel, ModelConfig  # noqa: E402
 from policies.ddnet.train import DDNetTask  # noqa: E402
@@ -53,6 +53,26 @@ def test_focal_loss_known_values() -> None:
     # positive: -(1-0.5)^2 log 0.5; negative: -(1-0.5)^4 0.2^2 log 0.8; one positive
     expected = -(0.25 * np.log(0.5)) - (0.5 ** 4 * 0.04 * np.log(0.8))
     assert float(focal_loss(logits, target)) == pytest.approx(expected, rel=1e-4)
+
+
+def test_failed_fingertips_weigh_the_negatives_up_but_never_on_a_positive() -> None:
+    """negative_weight: the map of failed grasps' fingertips is 1 at their cells, 0 on a
+    positive's cell, and the loss grows with the weight only where the network fires there."""
+    good = paint_targets(np.array([[[40.0, 50.0], [80.0, 50.0]]]), np.array([8.0]), (32, 32), 4)
+    failed = np.array([[[40.0, 50.0], [40.0, 90.0]]])  # shares the good grasp's left fingertip
+    neg = paint_negatives(failed, np.array([8.0]), (32, 32), 4, good.tip_heat)
+    assert neg[22, 10] == pytest.approx(1.0) and neg[12, 10] == 0.0 and neg.max() <= 1.0
+    target = torch.from_numpy(good.tip_heat)[None]
+    hard = torch.from_numpy(neg)[None]
+    fires_there = torch.full((1, 32, 32), -6.0)
+    fires_there[0, 22, 10] = 2.0
+    quiet = torch.full((1, 32, 32), -6.0)
+    for logits, grows in ((fires_there, True), (quiet, False)):
+        plain = float(focal_loss(logits, target))
+        weighted = float(focal_loss(logits, target, hard_negatives=hard, negative_weight=4.0))
+        assert (weighted - plain > 1.0) == grows and weighted >= plain
+    assert float(focal_loss(fires_there, target, hard_negatives=hard, negative_weight=0.0)) == \
+        pytest.approx(float(focal_loss(fires_there, target)))
 
 
 def _outputs(tips_xy: list[tuple[int, int]], orients: list[tuple[float, float]], centres: list[tuple[int, int]],
@@ -197,6 +217,28 @@ def test_tiny_model_loss_falls_by_a_large_factor() -> None:
         opt.step()
         losses.append(loss.item())
     assert losses[-1] < losses[0] / 10
+
+
+def test_the_negative_weight_option_paints_failed_candidates_and_is_recorded() -> None:
+    from policies.ddnet.train import make_task
+    from policies.training.data import TrainingImage
+
+    task = make_task({"negative_weight": "4", "input_size": "64", "channels": "16", "depth": "2"})
+    assert task.negative_weight == 4.0 and task.config()["loss"] == {"negative_weight": 4.0}
+    with pytest.raises(ValueError, match="negative_weight"):
+        make_task({"negative_weight": "-1"})
+    good, bad = Rectangle(48, 48, 0, 24, 8), Rectangle(48, 48, 90, 24, 8)
+    dd = good.to_double_dot()
+    image = TrainingImage("a/0_a", "a", np.full((96, 96, 3), 60, np.uint8), np.full((96, 96), 0.7, np.float32),
+                          np.array([[dd.p1, dd.p2]], np.float32), np.array([8.0]), [good],
+                          candidates=[(good, True), (bad, False)])
+    x, t = task.batch([image], None)
+    neg, pos = t["tip_negative"][0].numpy(), t["tip_heat"][0].numpy()
+    assert neg.max() <= 1.0 and float((neg * (pos == 1)).sum()) == 0.0
+    ys, xs = np.nonzero(neg > 0.99)  # the failed (vertical) grasp's fingertips: above and below its centre
+    (py, px) = np.nonzero(pos == 1.0)  # the good (horizontal) one's: left and right of the same centre
+    assert len(ys) == 2 and xs[0] == xs[1] == int(px.mean()) and ys.mean() == py[0]
+    assert "tip_negative" not in DDNetTask(model=TINY).batch([image], None)[1]
 
 
 def test_weights_round_trip_bit_for_bit(tmp_path: Path) -> None:

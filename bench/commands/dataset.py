@@ -15,11 +15,27 @@ def main(args: argparse.Namespace) -> int:
 
     from bench.labelling.generate import DatasetConfig, generate
 
+    if args.rerender:
+        return _rerender(args)
     base = DatasetConfig()
     cfg = DatasetConfig(objects=args.objects, units=args.units, scenes_per_object=args.scenes_per_object,
                         seed=args.seed, limit=args.limit, sampler=replace(base.sampler, candidates=args.candidates),
                         scene=scene_config(args))
     result = generate(cfg, Path(args.out), execution=execution_config(args))
     print(json.dumps({k: v for k, v in result.items() if k not in ("config", "versions")}, indent=1))
+    return crash_exit(result["crashed"], result["images"] + result["crashed"], "images",
+                      f'the "crashed" lines of {Path(args.out) / SCENES_FILE}')
+
+
+def _rerender(args: argparse.Namespace) -> int:
+    from bench.errors import BenchError
+    from bench.labelling.rerender import rerender
+    from bench.sim.physics import DEFAULT_PHYSICS
+
+    if args.physics != DEFAULT_PHYSICS or args.friction is not None:
+        raise BenchError("--rerender keeps the physics its labels were simulated with: drop --physics and --friction")
+    cfg = scene_config(args)  # only its camera and appearance are used: the rest is SRC's
+    result = rerender(Path(args.rerender), Path(args.out), cfg.camera, cfg.appearance, execution=execution_config(args))
+    print(json.dumps({k: v for k, v in result.items() if k not in ("config", "versions", "framing")}, indent=1))
     return crash_exit(result["crashed"], result["images"] + result["crashed"], "images",
                       f'the "crashed" lines of {Path(args.out) / SCENES_FILE}')

@@ -45,28 +45,24 @@ def candidates(run: Path) -> dict[str, Path]:
     return found
 
 
-def _dataset_objects(data: Path) -> tuple[str, str | None, dict]:
-    path = data / "dataset.json"
-    if not path.is_file():
+def _dataset_config(data: Path) -> dict:
+    from bench.data.scenes import dataset_config
+
+    config = dataset_config(data)
+    if config is None:
         raise BenchError(f"{data}: no dataset.json (a data set made by `bench dataset` is needed: its objects are simulated)")
-    config = json.loads(path.read_text()).get("config", {})
-    return config["objects"], config.get("units"), config.get("scene", {})
+    return config
 
 
 def validation_config(policy: str, data: Path, cfg: SelectConfig):
     """The run that scores weights on `data`'s validation objects: a RunConfig (without the
     weights), the number of objects, and the poses per object for at least cfg.min_scenes scenes."""
     from bench.commands.run import RunConfig, select_objects
-    from bench.sim.physics import physics_from_record
-    from bench.sim.scene import SceneConfig
+    from bench.data.scenes import scene_config_of
 
-    objects, units, scene_record = _dataset_objects(Path(data))
-    scene = SceneConfig()  # the scenes as the data set rendered and judged them
-    if "physics" in scene_record:
-        scene = replace(scene, physics=physics_from_record(scene_record["physics"]))
-    if "camera" in scene_record:
-        scene = replace(scene, camera=type(scene.camera)(**scene_record["camera"]))
-    scene = replace(scene, appearance=scene_record.get("appearance", "plain"))
+    config = _dataset_config(Path(data))
+    objects, units = config["objects"], config.get("units")
+    scene = scene_config_of(config)  # the scenes as the data set rendered and judged them
     base = RunConfig(policy=policy, objects=objects, units=units, split=f"{data}:{cfg.split}", robot=cfg.robot,
                      seed=cfg.seed, scene=scene)
     n_objects = len(select_objects(base))

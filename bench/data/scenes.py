@@ -3,9 +3,13 @@ trial` needs to replay its labels), and a line per rejected or crashed scene."""
 
 from __future__ import annotations
 
+import json
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from bench.results.runs import SCENES_FILE, read_trials
+from bench.sim.physics import physics_from_record
+from bench.sim.scene import SceneConfig
 
 
 def image_records(folder: Path) -> list[dict]:
@@ -16,3 +20,21 @@ def image_records(folder: Path) -> list[dict]:
 def is_generated(folder: Path) -> bool:
     """Whether `folder` was made by `bench dataset` (it has scenes.jsonl; a real Jacquard folder has not)."""
     return (Path(folder) / SCENES_FILE).is_file()
+
+
+def scene_config_of(config: dict) -> SceneConfig:
+    """The SceneConfig a data set's images were rendered and labelled with, from its recorded
+    config (dataset.json's `config`); a field the record predates takes its default, its
+    physics the value the code had then (bench.sim.physics.physics_from_record)."""
+    from bench.execution.folder import config_from_doc, with_defaults
+
+    record = config.get("scene", {})
+    defaults = json.loads(json.dumps(asdict(SceneConfig())))
+    scene = config_from_doc(SceneConfig, with_defaults({k: v for k, v in record.items() if k != "physics"}, defaults))
+    return replace(scene, physics=physics_from_record(record["physics"])) if "physics" in record else scene
+
+
+def dataset_config(folder: Path) -> dict | None:
+    """A `bench dataset` folder's recorded config (dataset.json), or None without one."""
+    path = Path(folder) / "dataset.json"
+    return json.loads(path.read_text()).get("config", {}) if path.is_file() else None

@@ -16,8 +16,7 @@ import numpy as np
 
 from bench.commands.trial import run_given_grasp
 from bench.data.jacquard import read_grasps_txt
-from bench.data.scenes import image_records
-from bench.sim.physics import physics_from_record
+from bench.data.scenes import dataset_config, image_records, scene_config_of
 from bench.sim.scene import SceneConfig
 
 
@@ -32,14 +31,11 @@ def sample_positives(data: Path, samples: int, seed: int) -> list[tuple[dict, st
 
 
 def made_with(data: Path) -> tuple[str | None, SceneConfig]:
-    """The units and physics the data set was generated with (dataset.json), so that a
-    label is replayed under the conditions that made it; defaults if the file is absent."""
-    path = data / "dataset.json"
-    if not path.is_file():
-        return None, SceneConfig()
-    config = json.loads(path.read_text()).get("config", {})
-    physics = config.get("scene", {}).get("physics")
-    return config.get("units"), SceneConfig(physics=physics_from_record(physics)) if physics else SceneConfig()
+    """The units and the scene (physics, camera, appearance) the data set was generated with
+    (dataset.json), so that a label is replayed under the conditions that made it; defaults if
+    the file is absent."""
+    config = dataset_config(data)
+    return (None, SceneConfig()) if config is None else (config.get("units"), scene_config_of(config))
 
 
 def replay(data: Path, samples: int = 100, seed: int = 0) -> dict:

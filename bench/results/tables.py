@@ -251,10 +251,44 @@ def judge_cases_table(root: Path) -> str:
     return "\n".join(rows) + "\n"
 
 
+# The shipped weights' training records (bench train + bench select write them): the iteration
+# curve at the final data size.
+REPO = Path(__file__).resolve().parents[2]
+SHIPPED_RECORDS = {"ddnet": "policies/ddnet/weights/training.json",
+                   "ggcnn": "policies/rectangle/weights/ggcnn/training.json"}
+
+
+def final_size_curve_table(root: Path, repo: Path = REPO) -> str:
+    """Per snapshot of each shipped network's training: steps, training loss, validation loss
+    (where it was computed) and simulated success on the validation scenes (`bench select`)."""
+    rows = ["| policy | epoch | steps | training images | training loss | validation loss | "
+            "validation success (UR5) | shipped |", "|---|---|---|---|---|---|---|---|"]
+    for policy, rel in SHIPPED_RECORDS.items():
+        path = repo / rel
+        if not path.is_file():
+            continue
+        record = read_json(path)
+        selection = record.get("selection") or {}
+        history = {h["epoch"]: h for h in record["history"]}
+        images = record["split"]["train_images"]
+        per_epoch = -(-images // record["train"]["batch_size"])
+        for label, c in selection.get("candidates", {}).items():
+            if label == "final":
+                continue
+            epoch = int(label.split("_")[1])
+            h = history.get(epoch, {})
+            val = f"{h['val_loss']:.4g}" if h.get("val_loss") is not None else "-"
+            shipped = "yes" if label == selection.get("chosen") else ""
+            rows.append(f"| `{policy}` | {epoch} | {epoch * per_epoch:,} | {images} | {h.get('train_loss', float('nan')):.4g} "
+                        f"| {val} | {format_rate(c['successes'], c['trials'], wilson_interval(c['successes'], c['trials']), label='')} "
+                        f"| {shipped} |")
+    return "\n".join(rows) + "\n"
+
+
 TABLES = {"comparison": comparison_table, "failures": failure_table, "ablation": ablation_table, "pairs": pairs_table, "perf": perf_table,
           "closed-loop": closed_loop_table, "judge-cases": judge_cases_table,
           "sensitivity": sensitivity_table, "perf-before": perf_before_table, "byo": byo_table,
-          "byo-rect": byo_rect_table}
+          "byo-rect": byo_rect_table, "final-size-curve": final_size_curve_table}
 
 
 def fill_markers(text: str, root: Path) -> str:

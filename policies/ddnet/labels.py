@@ -103,3 +103,25 @@ def paint_targets(tips: np.ndarray, jaws: np.ndarray, shape: tuple[int, int], st
     t.centre_offset[:, my, mx] = frac.T
     t.centre_mask[my, mx] = 1.0
     return t
+
+
+def paint_negatives(tips: np.ndarray, jaws: np.ndarray, shape: tuple[int, int], stride: int,
+                    positives: np.ndarray) -> np.ndarray:
+    """Where the fingertips of failed grasps (G, 2, 2; input pixels) fall, on the output grid:
+    the same Gaussians as a positive's, capped at 1 and 1 at each fingertip's cell, and faded where a positive's target is
+    (times 1 - positives), so that a cell both near a success and a failure keeps its label."""
+    tips = np.asarray(tips, np.float64).reshape(-1, 2, 2) / stride
+    jaws = np.asarray(jaws, np.float64).reshape(-1) / stride
+    span = tips[:, 1] - tips[:, 0] if len(tips) else np.zeros((0, 2))
+    length = np.linalg.norm(span, axis=1)
+    keep = length > 1e-6
+    if not keep.any():
+        return np.zeros(shape, np.float32)
+    tips, jaws, axis = tips[keep], jaws[keep], span[keep] / length[keep, None]
+    points = np.floor(tips.reshape(-1, 2))
+    sigma_y = np.maximum(SIGMA_ACROSS_PER_JAW * np.repeat(jaws, 2), 1e-3)
+    heat = np.minimum(1.0, _gaussians(shape, points, np.repeat(axis, 2, axis=0), np.full(len(points), SIGMA_ALONG), sigma_y))
+    cx, cy = points[:, 0].astype(int), points[:, 1].astype(int)
+    inside = (cx >= 0) & (cx < shape[1]) & (cy >= 0) & (cy < shape[0])
+    heat[cy[inside], cx[inside]] = 1.0  # a failed fingertip's own cell, as a positive's (module docstring)
+    return (heat * (1.0 - positives)).astype(np.float32)

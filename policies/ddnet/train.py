@@ -10,7 +10,7 @@ import torch
 from bench.grasp import DoubleDot
 from bench.metrics.rect import rect_correct
 from policies.ddnet.decode import DecodeConfig, decode
-from policies.ddnet.labels import paint_targets
+from policies.ddnet.labels import paint_negatives, paint_targets
 from policies.ddnet.loss import ddnet_loss
 from policies.ddnet.model import STRIDE, DDNetModel, ModelConfig
 from policies.training.data import TrainingImage
@@ -27,11 +27,14 @@ class DDNetTask:
     model: ModelConfig = field(default_factory=ModelConfig)
     decode: DecodeConfig = field(default_factory=DecodeConfig)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
+    # Not in the paper: > 0 weighs the fingertip map's negatives by 1 + this at the fingertips of
+    # labelled candidates that failed (policies.ddnet.loss), so that the loss ranks by outcome too.
+    negative_weight: float = 0.0
     name: str = "ddnet"
 
     def config(self) -> dict:
         return {"policy": self.name, "model": asdict(self.model), "decode": asdict(self.decode),
-                "augment": asdict(self.augment), "stride": STRIDE}
+                "augment": asdict(self.augment), "stride": STRIDE, "loss": {"negative_weight": self.negative_weight}}
 
     def build_model(self) -> torch.nn.Module:
         return DDNetModel(self.model)
@@ -42,8 +45,15 @@ class DDNetTask:
         x = network_input(image.rgb, image.depth, M, size, self.model.input_mode, rng,
                           self.augment if rng is not None else None)
         tips = apply_points(M, image.tips.reshape(-1, 2)).reshape(-1, 2, 2)
-        t = paint_targets(tips, image.jaws * scale_of(M), (size // STRIDE, size // STRIDE), STRIDE)
-        return x, {k: getattr(t, k) for k in t.__dataclass_fields__}
+        grid = (size // STRIDE, size // STRIDE)
+        t = paint_targets(tips, image.jaws * scale_of(M), grid, STRIDE)
+        targets = {k: getattr(t, k) for k in t.__dataclass_fields__}
+        if self.negative_weight > 0:
+            failed = [r.to_double_dot() for r, ok in image.candidates if not ok]
+            f_tips = apply_points(M, np.array([[d.p1, d.p2] for d in failed], np.float64).reshape(-1, 2)).reshape(-1, 2, 2)
+            f_jaws = np.array([r.jaw for r, ok in image.candidates if not ok], np.float64) * scale_of(M)
+            targets["tip_negative"] = paint_negatives(f_tips, f_jaws, grid, STRIDE, t.tip_heat)
+        return x, targets
 
     def batch(self, images: list[TrainingImage], rng: np.random.Generator | None) -> tuple[torch.Tensor, dict]:
         xs, ts = zip(*(self.sample(im, rng) for im in images))
@@ -51,7 +61,7 @@ class DDNetTask:
         return torch.from_numpy(np.stack(xs)), targets
 
     def loss(self, out: dict, targets: dict) -> tuple[torch.Tensor, dict[str, float]]:
-        return ddnet_loss(out, targets)
+        return ddnet_loss(out, targets, self.negative_weight)
 
     def validate(self, model: torch.nn.Module, images: list[TrainingImage], device: torch.device) -> dict[str, float]:
         """Validation loss, and the rectangle metric of the top-ranked pair (IoU > 25% and
@@ -79,12 +89,16 @@ class DDNetTask:
 
 def make_task(options: dict[str, str]) -> DDNetTask:
     """`bench train ddnet --model-opt KEY=VALUE`: fields of ModelConfig (backbone, input_mode,
-    input_size, channels, depth)."""
+    input_size, channels, depth), and negative_weight (the loss's, DDNetTask)."""
+    options = dict(options)
+    negative_weight = float(options.pop("negative_weight", 0.0))
+    if negative_weight < 0:
+        raise ValueError(f"negative_weight must be >= 0, got {negative_weight}")
     fields = ModelConfig.__dataclass_fields__
     unknown = [k for k in options if k not in fields]
     if unknown:
-        raise ValueError(f"unknown model option {', '.join(unknown)} (known: {', '.join(fields)})")
+        raise ValueError(f"unknown model option {', '.join(unknown)} (known: {', '.join([*fields, 'negative_weight'])})")
     typed = {k: (int(v) if isinstance(getattr(ModelConfig(), k), int) else v) for k, v in options.items()}
     model = ModelConfig(**typed)
     DDNetModel(model)  # fail now, not after the data is read, on a bad backbone or input mode
-    return DDNetTask(model=model)
+    return DDNetTask(model=model, negative_weight=negative_weight)
