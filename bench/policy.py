@@ -102,8 +102,9 @@ POLICIES: dict[str, str | tuple[str, dict[str, str]]] = {
     "centroid": "policies.baselines:MaskCentroid",
     # DD-Net as shipped: orientation matching and the fallback, without the paper's centre
     # matching, which lost on the validation objects (README, DD-Net: 346 against 328 of 440
-    # scenes, 25:7); `--policy-opt centre_matching=true` puts it back.
-    "ddnet": ("policies.ddnet:DDNet", {"centre_matching": "false"}),
+    # scenes, 25:7; `--policy-opt centre_matching=true` puts it back), and with the fingertip
+    # floor, which won there (359 against 346, 13:0; `min_tip_score=0` is the paper's top-k).
+    "ddnet": ("policies.ddnet:DDNet", {"centre_matching": "false", "min_tip_score": "0.1"}),
     # The paper's grouping, which answers nothing when its matching leaves no pair, and the
     # ablation of its steps (strict too, as in the paper).
     "ddnet-strict": ("policies.ddnet:DDNet", {"fallback": "false"}),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -135,6 +136,23 @@ def test_the_fallback_answers_only_when_the_strict_grouping_cannot() -> None:
     centre = Peaks(np.array([[15.0, 0.0]]), np.array([0.9]), None)
     a, b = group(tips, centre, cmap, 4, 1000, DecodeConfig()), group(tips, centre, cmap, 4, 1000, DecodeConfig(fallback=True))
     assert a.stage == b.stage == "matched" and np.array_equal(a.score, b.score) and np.array_equal(a.p1, b.p1)
+
+
+def test_the_fingertip_floor_keeps_a_matched_pair_of_noise_from_outranking_the_object() -> None:
+    """As on YCB (README): the object's confident fingertips A, B do not face each other, while two
+    near-zero peaks N1, N2 at the image border happen to; without the floor the matched stage
+    answers N1-N2, with it the fallback answers the object's pair."""
+    xy = np.array([[100.0, 100.0], [130.0, 100.0], [40.0, 316.0], [60.0, 316.0]])
+    orient = np.array([[0.0, 1.0], [0.0, 1.0], [1.0, 0.0], [-1.0, 0.0]])
+    tips = Peaks(xy, np.array([0.9, 0.8, 0.02, 0.01]), orient)
+    no_centres = Peaks(np.zeros((0, 2)), np.zeros(0), None)
+    cmap = np.zeros((80, 80))
+    cfg = DecodeConfig(centre_matching=False, fallback=True)
+    noise = group(tips, no_centres, cmap, 4, 1000, cfg)
+    assert noise.stage == "orientation-only" or noise.stage == "matched"
+    assert np.allclose(noise.p1[0], xy[2]) and noise.score[0] < 0.1
+    floored = group(tips, no_centres, cmap, 4, 1000, replace(cfg, min_tip_score=0.1))
+    assert floored.stage == "any" and np.allclose(floored.p1[0], xy[0]) and np.allclose(floored.p2[0], xy[1])
 
 
 def make_box_dataset(root: Path, n_objects: int = 6, size: int = 96) -> Path:

@@ -12,6 +12,12 @@ The paper gives no orientation threshold; 30 degrees is ours (an option). Centre
 are the top-k centre peaks scoring at least `min_centre_score` (the paper takes top-k; a
 floor keeps near-zero peaks of an empty map from matching everything).
 
+Fingertip floor (`min_tip_score`, not the paper's; 0, the paper's top-k, by default): the matching
+stages consider only pairs whose two fingertips score at least this. Of the top-k peaks most are
+near zero (the table, the image border), and two of them can pass orientation matching by chance
+while the object's confident fingertips do not: the matched "grasp" is then a pair of noise on the
+table. The floor keeps such pairs from outranking the fallback on the object.
+
 Fallback (`fallback=True`, not the paper's): when steps 3-4 leave no pair, the best pairs that
 pass orientation matching alone are returned, else the best pairs of any fingertips within
 the opening limits, scored as step 6 with the centre map at the midpoint. The paper's strict
@@ -36,6 +42,7 @@ class DecodeConfig:
     orientation_threshold_deg: float = 30.0
     centre_radius_fraction: float = 1 / 3
     min_centre_score: float = 0.1
+    min_tip_score: float = 0.0  # module docstring (the fingertip floor)
     min_opening_px: float = 2.0
     max_grasps: int = 20
     fallback: bool = False  # module docstring
@@ -104,10 +111,11 @@ def group(tips: Peaks, centres: Peaks, centre_map: np.ndarray, stride: int, max_
             centred = inside.any(axis=1)
             centre_score = np.where(inside, cs[None, :], 0.0).max(axis=1)
     score = tips.score[i] + tips.score[j] + centre_score
-    stages = [("matched", in_range & oriented & centred, score)]
+    confident = (tips.score[i] >= cfg.min_tip_score) & (tips.score[j] >= cfg.min_tip_score)
+    stages = [("matched", in_range & oriented & centred & confident, score)]
     if cfg.fallback:
         loose = tips.score[i] + tips.score[j] + at_mid
-        stages += [("orientation-only", in_range & oriented, loose), ("any", in_range, loose)]
+        stages += [("orientation-only", in_range & oriented & confident, loose), ("any", in_range, loose)]
     for stage, keep, ranked_by in stages:
         idx = np.flatnonzero(keep)
         if len(idx):

@@ -30,13 +30,16 @@ class DDNet:
     nothing; policies.ddnet.decode; `ddnet-strict` is the paper's grouping without it),
     fit_to_mask (off by default: each pair slid along its line and its opening set to straddle
     the object mask there, 2 px clear a side, as the centroid's opening is; pairs whose line
-    misses the mask go last), threads (torch CPU threads, 0: leave as is)."""
+    misses the mask go last), min_tip_score (0 by default, the paper's top-k: the matching stages
+    consider only fingertips scoring at least this; policies.ddnet.decode), threads (torch CPU
+    threads, 0: leave as is)."""
 
     shipped = SHIPPED_WEIGHTS  # where `bench train ddnet --install` puts the weights
 
     def __init__(self, weights: str = "", orientation_matching: bool = True, centre_matching: bool = True,
                  top_k: int = 70, orientation_threshold_deg: float = 30.0, min_centre_score: float = 0.1,
-                 fallback: bool = True, fit_to_mask: bool = False, threads: int = 0) -> None:
+                 fallback: bool = True, fit_to_mask: bool = False, min_tip_score: float = 0.0,
+                 threads: int = 0) -> None:
         folder = weights_folder(weights, self.shipped, "ddnet")
         config = read_config(folder)
         try:
@@ -47,7 +50,8 @@ class DDNet:
         self.decode_cfg = replace(decode_cfg, orientation_matching=orientation_matching,
                                   centre_matching=centre_matching, top_k=top_k,
                                   orientation_threshold_deg=orientation_threshold_deg,
-                                  min_centre_score=min_centre_score, fallback=fallback)
+                                  min_centre_score=min_centre_score, fallback=fallback,
+                                  min_tip_score=min_tip_score)
         if threads:
             torch.set_num_threads(threads)
         self.model = DDNetModel(self.model_cfg)
