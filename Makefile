@@ -12,7 +12,7 @@ OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 DATA ?= data/random400
 EPOCHS ?= 40
 
-.PHONY: setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-stability perf-judge perf-dataset byo-results graded-results sensitivity data data-household curve-ddnet train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean
+.PHONY: transfer-results setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-stability perf-judge perf-dataset byo-results graded-results sensitivity data data-household curve-ddnet train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -67,6 +67,31 @@ data-household: setup
 curve-ddnet: setup
 	$(BIN)/python -m bench.measure.learning_curve ddnet --data $(DATA) --out results/curves/ddnet \
 	  --sizes 72,144,287,574 --iterations 1000 --iteration-points 500,1000,2000,4000 --threads 1
+
+# The transfer study (README, "Transfer to Jacquard's images"): both training sets re-rendered through the
+# jacquard camera with random looks, DD-Net trained on them mixed with the originals (about 47 min on 2 cores;
+# RESUME=1 continues it), then both weights on the real Jacquard samples (JACQUARD=folder), on YCB through the
+# jacquard camera (plain and random looks) and on the 440 validation scenes.
+JQ := jqcam-randlook
+T := results/baselines/transfer
+transfer-results: setup
+	for s in $(DATA) $(HOUSEHOLD); do $(BIN)/bench dataset --rerender $$s --camera jacquard --appearance random --out $$s-$(JQ) || exit 1; done
+	$(BIN)/bench train ddnet --data $(DATA) --data $(HOUSEHOLD) --data $(DATA)-$(JQ) --data $(HOUSEHOLD)-$(JQ) --epochs 25 \
+	  --warmup-epochs 1 --decay cosine --decay-epochs 25 --snapshot-every 5 --validate-every 5 --out results/train/ddnet-mixed-jq $(if $(RESUME),--resume)
+	rm -rf $(T)/ddnet-mixed-weights && cp -r results/train/ddnet-mixed-jq/weights $(T)/ddnet-mixed-weights
+	for w in ddnet ddnet-mixed; do o=$$([ $$w = ddnet-mixed ] && echo "--policy-opt weights=$(T)/ddnet-mixed-weights"); \
+	  if [ -n "$(JACQUARD)" ]; then $(BIN)/bench eval-rect --policy ddnet $$o --data $(JACQUARD) --split all --camera jacquard \
+	    --out $(T)/rect_$${w}_jacquard-samples || exit 1; fi; \
+	  $(BIN)/bench run --policy ddnet $$o --objects ycb --robot ur5 --poses 2 --camera jacquard --out $(T)/$${w}_ycb_ur5_jacquard-camera || exit 1; \
+	  $(BIN)/bench run --policy ddnet $$o --objects ycb --robot ur5 --poses 2 --camera jacquard --appearance random \
+	    --out $(T)/$${w}_ycb_ur5_jacquard-camera_random-looks || exit 1; done
+	$(BIN)/bench run --policy centroid --objects ycb --robot ur5 --poses 2 --camera jacquard --appearance random \
+	  --out $(T)/centroid_ycb_ur5_jacquard-camera_random-looks
+	$(BIN)/bench run --policy ddnet --policy-opt weights=$(T)/ddnet-mixed-weights --objects random --split $(DATA):val --poses 7 \
+	  --robot ur5 --out $(T)/ddnet-mixed_random400-val_ur5
+	$(BIN)/bench run --policy ddnet --policy-opt weights=$(T)/ddnet-mixed-weights --objects household --units graspable \
+	  --split $(HOUSEHOLD):val --poses 9 --robot ur5 --out $(T)/ddnet-mixed_household300g-val_ur5
+	$(BIN)/python -m bench.results.tables --readme README.md
 
 # Train a learned policy on $(DATA); RESUME=1 continues results/train/$(POLICY)/checkpoint.pt.
 train: setup

@@ -285,10 +285,59 @@ def final_size_curve_table(root: Path, repo: Path = REPO) -> str:
     return "\n".join(rows) + "\n"
 
 
+def _pair(a: Path, b: Path) -> str:
+    """`bench compare`'s exact McNemar p of two runs on the same scenes (A-only:B-only), or "-"."""
+    try:
+        r = compare_runs(a, b, allow_partial=True)
+    except BenchError:
+        return "-"
+    return f"p = {r['p_value']:.2g}, {r['table']['a_only']}:{r['table']['b_only']}"
+
+
+def _pooled(folders: list[Path]) -> str:
+    runs = [_summary(f) for f in folders]
+    if any(r is None for r in runs):
+        return "-"
+    return _rate({"successes": sum(r["successes"] for r in runs), "trials": sum(r["trials"] for r in runs)})
+
+
+def transfer_table(root: Path) -> str:
+    """DD-Net's shipped weights against the same training mixed with jacquard-camera, random-looks
+    renders (make transfer-results, under root/transfer): the real Jacquard samples (rectangle
+    metric), YCB through the jacquard camera, and the 440 validation scenes; p against the shipped."""
+    t = root / "transfer"
+    val = {"ddnet": [root / "ddnet-decoding" / f"ddnet-tipfloor_{s}-val_ur5" for s in ("random400", "household300g")],
+           "ddnet-mixed": [t / f"ddnet-mixed_{s}-val_ur5" for s in ("random400", "household300g")]}
+    cols = [("Jacquard samples, rectangle metric", "rect_{}_jacquard-samples"),
+            ("YCB, UR5, jacquard camera", "{}_ycb_ur5_jacquard-camera"),
+            ("YCB, UR5, jacquard camera, random looks", "{}_ycb_ur5_jacquard-camera_random-looks")]
+    rows = ["| weights | " + " | ".join(c for c, _ in cols) + " | validation scenes (graspbench camera) |",
+            "|---|" + "---|" * (len(cols) + 1)]
+    names = {"ddnet": "shipped (graspbench renders)", "ddnet-mixed": "mixed with jacquard-camera, random-looks renders"}
+    for w in ("ddnet", "ddnet-mixed"):
+        cells = []
+        for _, pattern in cols:
+            run = t / pattern.format(w)
+            cell = _rate(_summary(run))
+            if w != "ddnet" and cell != "-":
+                cell += f" ({_pair(run, t / pattern.format('ddnet'))})"
+            cells.append(cell)
+        v = _pooled(val[w])
+        if w != "ddnet" and v != "-":
+            v += " (" + "; ".join(_pair(a, b) for a, b in zip(val[w], val["ddnet"])) + ")"
+        rows.append(f"| {names[w]} | " + " | ".join(cells) + f" | {v} |")
+    centroid = [_rate(_summary(root / "byo" / "rect_centroid_jacquard-samples_jacquard-camera")),
+                _rate(_summary(root / "byo" / "centroid_ycb_ur5_jacquard-camera")),
+                _rate(_summary(t / "centroid_ycb_ur5_jacquard-camera_random-looks"))]
+    rows.append("| `centroid`, for scale | " + " | ".join(centroid) + " | - |")
+    return "\n".join(rows) + "\n"
+
+
 TABLES = {"comparison": comparison_table, "failures": failure_table, "ablation": ablation_table, "pairs": pairs_table, "perf": perf_table,
           "closed-loop": closed_loop_table, "judge-cases": judge_cases_table,
           "sensitivity": sensitivity_table, "perf-before": perf_before_table, "byo": byo_table,
-          "byo-rect": byo_rect_table, "final-size-curve": final_size_curve_table}
+          "byo-rect": byo_rect_table, "final-size-curve": final_size_curve_table,
+          "transfer": transfer_table}
 
 
 def fill_markers(text: str, root: Path) -> str:
