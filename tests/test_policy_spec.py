@@ -11,7 +11,6 @@ from bench.policy import POLICIES, load_policy
 from bench.sim.scene import SceneConfig, make_scene
 from bench.sim.trial import TrialConfig, TrialEnv
 
-
 # Variants with DD-Net's strict grouping (the paper's), which may answer nothing on a scene.
 STRICT_GROUPING = ("ddnet-strict", "ddnet-no-orientation", "ddnet-no-centre", "ddnet-no-matching")
 
