@@ -110,17 +110,23 @@ def label_image(spec: ObjectSpec, k: int, cfg: DatasetConfig, out: Path, models:
     safe = file_safe(spec.id)
     folder = out / safe
     folder.mkdir(parents=True, exist_ok=True)
-    prefix = folder / f"{k}_{safe}"
-    _write_atomic(Path(f"{prefix}_RGB.png"), lambda p: cv2.imwrite(str(p), cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR)))
-    _write_atomic(Path(f"{prefix}_perfect_depth.tiff"), lambda p: cv2.imwrite(str(p), obs.depth))
-    _write_atomic(Path(f"{prefix}_mask.png"), lambda p: cv2.imwrite(str(p), obs.mask.astype(np.uint8) * 255))
-    _write_atomic(Path(f"{prefix}_grasps.txt"), lambda p: p.write_text("".join(line + "\n" for line in lines)))
-    _write_atomic(Path(f"{prefix}_candidates.jsonl"),
-                  lambda p: p.write_text("".join(json.dumps(r) + "\n" for r in rows)))
+    write_image(folder / f"{k}_{safe}", obs, lines, rows)
     return {"object": spec.id, "folder": safe, "image": f"{k}_{safe}", "pose": k, "scene_seed": seed,
             "objects": cfg.objects, "K": obs.K.tolist(), "cam_pose": obs.cam_pose.tolist(),
             "object_pose": scene.pose_dict(), "candidates": len(rows),
             "positives": sum(r["success"] for r in rows), "grasp_lines": len(lines)}
+
+
+def write_image(prefix: Path, obs, lines: list[str], rows: list[dict] | None) -> None:
+    """One image's files in Jacquard's layout, each written atomically: RGB, depth, mask,
+    grasps.txt and (unless `rows` is None) the labelled candidates."""
+    _write_atomic(Path(f"{prefix}_RGB.png"), lambda p: cv2.imwrite(str(p), cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR)))
+    _write_atomic(Path(f"{prefix}_perfect_depth.tiff"), lambda p: cv2.imwrite(str(p), obs.depth))
+    _write_atomic(Path(f"{prefix}_mask.png"), lambda p: cv2.imwrite(str(p), obs.mask.astype(np.uint8) * 255))
+    _write_atomic(Path(f"{prefix}_grasps.txt"), lambda p: p.write_text("".join(line + "\n" for line in lines)))
+    if rows is not None:
+        _write_atomic(Path(f"{prefix}_candidates.jsonl"),
+                      lambda p: p.write_text("".join(json.dumps(r) + "\n" for r in rows)))
 
 
 def _retry(env: TrialEnv, scene, obs, cand: Rectangle) -> bool:

@@ -23,17 +23,18 @@ import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from bench.cache import write_atomic
 from bench.camera import CameraConfig, metres_to_px, object_depth, px_to_metres, world_to_pixel
 from bench.data.framing import data_framing
+from bench.data.jacquard import read_depth, read_mask, read_rgb
 from bench.data.scenes import dataset_config, image_records, is_generated, scene_config_of
 from bench.data.splits import SPLITS_FILE, read_splits
 from bench.errors import BenchError
 from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, progress_bar
 from bench.grasp import Rectangle, to_world
+from bench.labelling.generate import write_image
 from bench.objects.sets import resolve_set
 from bench.policy import Observation
 from bench.provenance import package_versions
@@ -70,20 +71,17 @@ def carry_rectangle(rect: Rectangle, src: Observation, dst: Observation, src_obj
     return carried, 1000.0 * float(np.linalg.norm(again.position - world.position))
 
 
-def _read_image(folder: Path, prefix: str) -> tuple[np.ndarray, np.ndarray]:
-    depth = cv2.imread(str(folder / f"{prefix}_perfect_depth.tiff"), cv2.IMREAD_UNCHANGED)
-    mask = cv2.imread(str(folder / f"{prefix}_mask.png"), cv2.IMREAD_GRAYSCALE)
-    if depth is None or mask is None:
-        raise BenchError(f"{folder / prefix}: its depth or mask image is missing or unreadable")
-    return depth.astype(np.float32), mask > 0
-
-
 def rerender_image(record: dict, models: ObjectSim, src: Path, out: Path) -> dict:
     """Render one of SRC's scenes through `models`' SceneConfig and carry its labels; its record."""
     folder, prefix = record["folder"], record["image"]
-    depth, mask = _read_image(src / folder, prefix)
+    base = src / folder / prefix
+    rgb = read_rgb(Path(f"{base}_RGB.png"))
+    depth = read_depth(Path(f"{base}_perfect_depth.tiff"), rgb.shape[:2])
+    mask = read_mask(Path(f"{base}_mask.png"), rgb.shape[:2])
+    if mask is None:
+        raise BenchError(f"{base}_mask.png: missing (a label's jaw is measured at the object)")
     K, pose = np.asarray(record["K"], float), np.asarray(record["cam_pose"], float)
-    src_obs = Observation(rgb=np.zeros((*depth.shape, 3), np.uint8), depth=depth, mask=mask, K=K, cam_pose=pose)
+    src_obs = Observation(rgb=rgb, depth=depth, mask=mask, K=K, cam_pose=pose)
     p = record["object_pose"]
     scene = Scene(obj=models.obj, seed=int(record["scene_seed"]), object_pos=np.asarray(p["pos"], float),
                   object_quat=np.asarray(p["quat_wxyz"], float), settled=True, settle_time=0.0, attempts=1,
@@ -111,15 +109,8 @@ def rerender_image(record: dict, models: ObjectSim, src: Path, out: Path) -> dic
         carried = carry(row["grasp"]) if row else None
         if carried is not None:
             rows.append({**row, "grasp": carried})
-    dst = out / folder
-    dst.mkdir(parents=True, exist_ok=True)
-    base = dst / prefix
-    write_atomic(Path(f"{base}_RGB.png"), lambda q: cv2.imwrite(str(q), cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR)))
-    write_atomic(Path(f"{base}_perfect_depth.tiff"), lambda q: cv2.imwrite(str(q), obs.depth))
-    write_atomic(Path(f"{base}_mask.png"), lambda q: cv2.imwrite(str(q), obs.mask.astype(np.uint8) * 255))
-    write_atomic(Path(f"{base}_grasps.txt"), lambda q: q.write_text("".join(x + "\n" for x in lines)))
-    if cand_path.is_file():
-        write_atomic(Path(f"{base}_candidates.jsonl"), lambda q: q.write_text("".join(json.dumps(r) + "\n" for r in rows)))
+    (out / folder).mkdir(parents=True, exist_ok=True)
+    write_image(out / folder / prefix, obs, lines, rows if cand_path.is_file() else None)
     return {**record, "K": obs.K.tolist(), "cam_pose": obs.cam_pose.tolist(),
             "candidates": len(rows) if cand_path.is_file() else record.get("candidates", 0),
             "positives": sum(bool(r["success"]) for r in rows) if cand_path.is_file() else record.get("positives", 0),

@@ -49,9 +49,10 @@ class DDNetTask:
         t = paint_targets(tips, image.jaws * scale_of(M), grid, STRIDE)
         targets = {k: getattr(t, k) for k in t.__dataclass_fields__}
         if self.negative_weight > 0:
-            failed = [r.to_double_dot() for r, ok in image.candidates if not ok]
-            f_tips = apply_points(M, np.array([[d.p1, d.p2] for d in failed], np.float64).reshape(-1, 2)).reshape(-1, 2, 2)
-            f_jaws = np.array([r.jaw for r, ok in image.candidates if not ok], np.float64) * scale_of(M)
+            failed = [r for r, ok in image.candidates if not ok]
+            pairs = np.array([[d.p1, d.p2] for d in (r.to_double_dot() for r in failed)], np.float64)
+            f_tips = apply_points(M, pairs.reshape(-1, 2)).reshape(-1, 2, 2)
+            f_jaws = np.array([r.jaw for r in failed], np.float64) * scale_of(M)
             targets["tip_negative"] = paint_negatives(f_tips, f_jaws, grid, STRIDE, t.tip_heat)
         return x, targets
 
