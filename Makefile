@@ -2,6 +2,9 @@
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+# No wheel cache: where torch's local CPU file is missing, PyPI's build is several GB, and a cached
+# copy beside the installed one once filled a CI machine's disk.
+PIP := $(BIN)/pip install --quiet --no-cache-dir
 POLICY ?= centroid
 OBJECTS ?= ycb
 ROBOT ?= ur5
@@ -16,10 +19,10 @@ EPOCHS ?= 40
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
+	$(PIP) --upgrade pip
 	# torch first, exactly this version: it is the local CPU build on these machines
-	$(BIN)/pip install --quiet torch==2.13.0
-	$(BIN)/pip install --quiet -e '.[dev]'
+	$(PIP) torch==2.13.0
+	$(PIP) -e '.[dev]'
 	touch $@
 
 setup: $(BIN)/.installed
@@ -31,7 +34,7 @@ test: setup
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 browser-deps: setup
 	command -v chromium > /dev/null || ($(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq --no-install-recommends chromium)
-	$(BIN)/pip install --quiet -e '.[dev,browser]'
+	$(PIP) -e '.[dev,browser]'
 
 test-browser: browser-deps
 	$(BIN)/python -m pytest -q -m browser
@@ -175,7 +178,7 @@ gate: setup
 
 # The UR5's IK against dm_control's on 500 targets of a YCB run (README, Dependencies): results/baselines/perf/ik.json
 perf-ik: setup
-	$(BIN)/pip install --quiet -e '.[ik]'
+	$(PIP) -e '.[ik]'
 	$(BIN)/python -m bench.measure.ik --out $(B)/perf/ik.json
 
 # Verdict stability: 200 trials of the centroid YCB UR5 baseline replayed with the grasp moved 0.2 mm and
