@@ -2,8 +2,7 @@
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-# No wheel cache: where torch's local CPU file is missing, PyPI's build is several GB, and a cached
-# copy beside the installed one once filled a CI machine's disk.
+# No wheel cache: the venv is about 2.4 GB, and a CI machine once ran out of disk while setting it up.
 PIP := $(BIN)/pip install --quiet --no-cache-dir
 POLICY ?= centroid
 OBJECTS ?= ycb

@@ -86,3 +86,7 @@ def test_a_second_run_resumes_and_bad_sources_are_refused(source, carried, tmp_p
     assert f"{tmp_path}: no scenes.jsonl" in capsys.readouterr().err
     assert main(["dataset", "--rerender", str(source), "--physics", "jacquard-sgt", "--out", str(tmp_path / "o")]) == 2
     assert "--rerender keeps the physics" in capsys.readouterr().err
+    assert main(["dataset", "--rerender", str(source), "--limit", "1", "--candidates", "5",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "drop --limit, --candidates" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

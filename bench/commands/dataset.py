@@ -29,11 +29,21 @@ def main(args: argparse.Namespace) -> int:
 
 def _rerender(args: argparse.Namespace) -> int:
     from bench.errors import BenchError
+    from bench.labelling.generate import DatasetConfig
     from bench.labelling.rerender import rerender
     from bench.sim.physics import DEFAULT_PHYSICS
 
     if args.physics != DEFAULT_PHYSICS or args.friction is not None:
         raise BenchError("--rerender keeps the physics its labels were simulated with: drop --physics and --friction")
+    base = DatasetConfig()
+    # Options that shape a labelling run: SRC's run already fixed them, so a value here would be silently unused.
+    labelling = {"--objects": args.objects != base.objects, "--units": args.units is not None,
+                 "--scenes-per-object": args.scenes_per_object != base.scenes_per_object,
+                 "--seed": args.seed != base.seed, "--limit": args.limit != base.limit,
+                 "--candidates": args.candidates != base.sampler.candidates}
+    given = [flag for flag, differs in labelling.items() if differs]
+    if given:
+        raise BenchError(f"--rerender carries SRC's objects, scenes and labels as they are: drop {', '.join(given)}")
     cfg = scene_config(args)  # only its camera and appearance are used: the rest is SRC's
     result = rerender(Path(args.rerender), Path(args.out), cfg.camera, cfg.appearance, execution=execution_config(args))
     print(json.dumps({k: v for k, v in result.items() if k not in ("config", "versions", "framing")}, indent=1))
