@@ -157,8 +157,8 @@ def power_table(p_a: float, p_b: float, iccs: tuple[float, ...], rho: float, rep
                 power: float = 0.8, alpha: float = 0.05, sims: int = 400) -> str:
     """The README's table: scenes needed for each K (rows) and intraclass correlation (columns)."""
     head = " | ".join(f"icc {icc:g}" for icc in iccs)
-    lines = [f"Scenes needed to separate {100 * p_a:g}% from {100 * p_b:g}% (two-sided alpha {alpha:g}, power "
-             f"{power:g}; scenes correlated rho = {rho:g} between the policies; {sims} simulated studies a point).",
+    lines = [(f"Scenes needed to separate {100 * p_a:g}% from {100 * p_b:g}% (two-sided alpha {alpha:g}, power "
+             f"{power:g}; scenes correlated rho = {rho:g} between the policies; {sims} simulated studies a point)."),
              "", f"| repeats K | {head} |", "|---|" + "---|" * len(iccs)]
     for k in repeats:
         cells = [str(scenes_needed(p_a, p_b, k, icc, rho, power, alpha, sims)) for icc in iccs]

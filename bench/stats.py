@@ -179,8 +179,8 @@ DISCORDANT = (0.06, 0.08, 0.10, 0.15, 0.20)
 def sample_size_table(p_a: float, p_b: float, objects: int, power: float = 0.8, alpha: float = 0.05,
                       discordant: tuple[float, ...] = DISCORDANT) -> str:
     """The Markdown table that `python -m bench.stats` prints."""
-    lines = [f"Trials needed to separate {100 * p_a:g}% from {100 * p_b:g}% "
-             f"(alpha {alpha:g}, power {power:g}); poses = ceil(trials / {objects} objects).", "",
+    lines = [(f"Trials needed to separate {100 * p_a:g}% from {100 * p_b:g}% "
+             f"(alpha {alpha:g}, power {power:g}); poses = ceil(trials / {objects} objects)."), "",
              "| design | discordant fraction | trials per policy | poses per object |", "|---|---|---|---|"]
     for d in discordant:
         try:

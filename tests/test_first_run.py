@@ -237,5 +237,5 @@ def test_an_unusable_cache_folder_is_one_line(tmp_path):
              cache=tmp_path / "file" / "cache")
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert r.stderr.strip().splitlines() == [
-        f"error: the cache folder {tmp_path / 'file' / 'cache'} (GRASPBENCH_CACHE) cannot be created (Not a directory); "
-        "set GRASPBENCH_CACHE to a writable folder"]
+        (f"error: the cache folder {tmp_path / 'file' / 'cache'} (GRASPBENCH_CACHE) cannot be created (Not a directory); "
+        "set GRASPBENCH_CACHE to a writable folder")]

@@ -125,11 +125,11 @@ def markdown(doc: dict) -> str:
                      f"{ap} |")
     lines += ["", "Rankings: " + "; ".join(f"{m}: {' > '.join(v)}" for m, v in doc["rankings"].items())
               + (" (they agree)" if doc["rankings_agree"] else " (they differ)"), "",
-              f"Intraclass correlation of the repeats' outcomes: {doc['intraclass_correlation']:.2f}. "
+              (f"Intraclass correlation of the repeats' outcomes: {doc['intraclass_correlation']:.2f}. "
               f"{doc['pair'][0]} against {doc['pair'][1]}: Spearman {doc['pair_spearman']:.2f} across scenes "
-              f"(copula rho {doc['pair_rho']:.2f}).", "",
-              f"Scenes needed to separate {doc['pair'][0]} from {doc['pair'][1]} (80% power, alpha 0.05, "
-              "resampling these scenes):", "", "| verdict per scene | mean difference | scenes needed |", "|---|---|---|"]
+              f"(copula rho {doc['pair_rho']:.2f})."), "",
+              (f"Scenes needed to separate {doc['pair'][0]} from {doc['pair'][1]} (80% power, alpha 0.05, "
+              "resampling these scenes):"), "", "| verdict per scene | mean difference | scenes needed |", "|---|---|---|"]
     labels = {"one_shot": "one-shot (nominal)", "one_perturbed_execution": "K = 1 (one perturbed execution)",
               "all_repeats": f"K = {k} (success probability)"}
     for name, label in labels.items():

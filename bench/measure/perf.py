@@ -302,23 +302,23 @@ def markdown(doc: dict) -> str:
     b, lab, mem = doc["benchmark"], doc["labelling"], doc["memory"]
     rows = ["| measure | figure | target |", "|---|---|---|"]
     for robot, r in b.items():
-        rows += [f"| physics limit, {robot} (trial phases stepped alone, 1 core) | "
-                 f"{r['physics_limit_trials_per_min']:,} trials/min | |",
-                 f"| `bench run` centroid, {robot}, 1 worker | {r['end_to_end_trials_per_min_1_worker']:,} trials/min "
-                 f"= **{100 * r['end_to_end_vs_limit']:.0f}%** of the limit | >= 70% |",
-                 f"| the same, first run on a machine (empty cache) | "
-                 f"{r['first_run_trials_per_min_1_worker']:,} trials/min = {100 * r['first_run_vs_limit']:.0f}% | |",
-                 f"| the same, 2 workers | {r['end_to_end_trials_per_min_2_workers']:,} trials/min, "
-                 f"**{r['speedup_1_to_2_workers']:.2f}x** | >= 1.8x |"]
-    rows += [f"| labelling, 1 worker | {lab['candidates_per_min_1_worker']:,} candidates/min = "
+        rows += [(f"| physics limit, {robot} (trial phases stepped alone, 1 core) | "
+                 f"{r['physics_limit_trials_per_min']:,} trials/min | |"),
+                 (f"| `bench run` centroid, {robot}, 1 worker | {r['end_to_end_trials_per_min_1_worker']:,} trials/min "
+                 f"= **{100 * r['end_to_end_vs_limit']:.0f}%** of the limit | >= 70% |"),
+                 (f"| the same, first run on a machine (empty cache) | "
+                 f"{r['first_run_trials_per_min_1_worker']:,} trials/min = {100 * r['first_run_vs_limit']:.0f}% | |"),
+                 (f"| the same, 2 workers | {r['end_to_end_trials_per_min_2_workers']:,} trials/min, "
+                 f"**{r['speedup_1_to_2_workers']:.2f}x** | >= 1.8x |")]
+    rows += [(f"| labelling, 1 worker | {lab['candidates_per_min_1_worker']:,} candidates/min = "
              f"**{100 * lab['labelling_vs_limit']:.0f}%** of its physics limit "
-             f"({lab['physics_limit_candidates_per_min']:,}) | >= 70% |",
-             f"| memory over {mem['trials']:,} trials, {mem['workers']} workers | peak "
+             f"({lab['physics_limit_candidates_per_min']:,}) | >= 70% |"),
+             (f"| memory over {mem['trials']:,} trials, {mem['workers']} workers | peak "
              f"{max(w['peak_mb'] for w in mem['per_worker']):.0f} MB per worker, growth "
-             f"**{100 * mem['max_growth']:.1f}%** | < 10% |",
-             "| the same: second half's peak vs the first half's; largest rise within one object's poses | "
+             f"**{100 * mem['max_growth']:.1f}%** | < 10% |"),
+             ("| the same: second half's peak vs the first half's; largest rise within one object's poses | "
              f"{100 * max(w['peak_second_half_vs_first_half'] for w in mem['per_worker']):+.1f}%; "
-             f"{max(w['largest_growth_within_an_object_mb'] for w in mem['per_worker']):.1f} MB | |",
+             f"{max(w['largest_growth_within_an_object_mb'] for w in mem['per_worker']):.1f} MB | |"),
              "| one process meeting the same 39 objects 3 times (built, compiled, settled, rendered): RSS after each "
              "pass | " + " / ".join(f"{m:.0f}" for m in mem["same_39_objects_3_passes_rss_mb"]) + " MB | |"]
     g = doc.get("graded")

@@ -166,8 +166,8 @@ def to_html(content: dict, base: Path | None = None) -> str:
     for i, c in enumerate(runs):
         partial = (" (partial run: no summary.json yet)" if c["partial"] else "") + _crashed_note(c)
         out += [f'<h2 id="run{i}">{e(c["name"])}</h2>',
-                f"<p><code>{e(c['folder'])}</code>, seed {e(str(c['seed']))}, commit {e(str(c['git_commit']))}"
-                f"{e(partial)}</p>", f"<p><b>Success: {e(_rate(c))}</b></p>"]
+                (f"<p><code>{e(c['folder'])}</code>, seed {e(str(c['seed']))}, commit {e(str(c['git_commit']))}"
+                f"{e(partial)}</p>"), f"<p><b>Success: {e(_rate(c))}</b></p>"]
         graded = c.get("graded")
         if _graded_line(c):
             out.append(f"<p>Graded: {e(_graded_line(c))}</p>")

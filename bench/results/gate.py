@@ -176,8 +176,8 @@ def _rate(k: int, n: int) -> str:
 
 def format_verdict(v: Verdict, run: Outcomes, base: Outcomes) -> str:
     word = "PASS" if v.passed else "FAIL"
-    lines = [f"{word}: `{run.policy}` {_rate(v.run_successes, v.run_trials)} vs baseline `{base.policy}` "
-             f"{_rate(v.baseline_successes, v.baseline_trials)}"]
+    lines = [(f"{word}: `{run.policy}` {_rate(v.run_successes, v.run_trials)} vs baseline `{base.policy}` "
+             f"{_rate(v.baseline_successes, v.baseline_trials)}")]
     if v.test == GRADED_TEST:
         mean_run = sum(run.probability.values()) / len(run.probability)
         mean_base = sum(base.probability.values()) / len(base.probability)

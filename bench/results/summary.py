@@ -36,18 +36,18 @@ SUMMARY_SCHEMA: dict[str, tuple[type | tuple[type, ...], str]] = {
     "ci95": (list, "95% Wilson interval of the success rate"),
     "per_object": (dict, "object -> {successes, trials, failures: reason -> count}"),
     "failures": (dict, "failure reason -> count"),
-    "openings_over_stroke": (int, "counted trials whose executed grasp was wider than the gripper's stroke "
-                                  "(the fingers opened to the stroke: opening_clipped in the records)"),
-    "crashed": (int, "units the harness failed to run (a worker died or hung, or the harness raised), "
-                     "left out of every count above"),
+    "openings_over_stroke": (int, ("counted trials whose executed grasp was wider than the gripper's stroke "
+                                  "(the fingers opened to the stroke: opening_clipped in the records)")),
+    "crashed": (int, ("units the harness failed to run (a worker died or hung, or the harness raised), "
+                     "left out of every count above")),
     "crashed_units": (list, "each crashed unit's object, pose (or image) and cause, as in the records file"),
 }
 # Only in graded runs (bench run --repeats K / --friction-grade; bench.results.graded).
 GRADED_SCHEMA: dict[str, tuple[type, str]] = {
-    "graded": (dict, "repeats, perturb, trials, success_probability (mean over scenes), ci95 (bootstrap), "
-                     "per_object: object -> mean success probability"),
-    "friction_grade": (dict, "grasp_friction (default), levels, successes and success_rate at each level, ap "
-                             "(the curve's mean)"),
+    "graded": (dict, ("repeats, perturb, trials, success_probability (mean over scenes), ci95 (bootstrap), "
+                     "per_object: object -> mean success probability")),
+    "friction_grade": (dict, ("grasp_friction (default), levels, successes and success_rate at each level, ap "
+                             "(the curve's mean)")),
 }
 
 

@@ -46,8 +46,8 @@ def _p(root: Path, a: str, b: str, run: str) -> str:
 
 
 def comparison_table(root: Path) -> str:
-    rows = ["| policy | YCB, UR5 | YCB, floating | test-split objects, UR5 | rectangle metric, test split "
-            "| planning ms (median, 2 threads) | p vs centroid, YCB UR5 (A-only:B-only) | p vs ddnet, YCB UR5 |",
+    rows = [("| policy | YCB, UR5 | YCB, floating | test-split objects, UR5 | rectangle metric, test split "
+            "| planning ms (median, 2 threads) | p vs centroid, YCB UR5 (A-only:B-only) | p vs ddnet, YCB UR5 |"),
             "|---|---|---|---|---|---|---|---|"]
     for p in POLICIES:
         runs = [_summary(root / f"{p}_{r}") for r in ("ycb_ur5", "ycb_floating", "random-test_ur5")]
@@ -70,8 +70,8 @@ ABLATION_FULL = "ddnet-strict"
 
 
 def ablation_table(root: Path) -> str:
-    rows = ["| orientation matching | centre matching | policy | here: YCB, UR5 | paper: SGT on Jacquard | "
-            f"p vs `{ABLATION_FULL}` (A-only:B-only) |", "|---|---|---|---|---|---|"]
+    rows = [("| orientation matching | centre matching | policy | here: YCB, UR5 | paper: SGT on Jacquard | "
+            f"p vs `{ABLATION_FULL}` (A-only:B-only) |"), "|---|---|---|---|---|---|"]
     for name, orient, centre, paper in ABLATION:
         s = _summary(root / f"{name}_ycb_ur5")
         p_value = "-" if name == ABLATION_FULL else _p(root, name, ABLATION_FULL, "ycb_ur5")
@@ -119,8 +119,8 @@ def _lost_opening_ratio(closed: Path, open_: Path) -> str:
 
 def closed_loop_table(root: Path, policy: str = "ggcnn") -> str:
     """Open vs closed loop, with and without the push, from `{policy}-loop_{nudge}_{hz}hz`."""
-    rows = ["| nudge | open loop (0 Hz) | closed loop (10 Hz) | replans per trial (10 Hz) | p, closed vs open "
-            "(closed-only:open-only) | scenes lost by closing the loop: opening closed/open (median) |",
+    rows = [("| nudge | open loop (0 Hz) | closed loop (10 Hz) | replans per trial (10 Hz) | p, closed vs open "
+            "(closed-only:open-only) | scenes lost by closing the loop: opening closed/open (median) |"),
             "|---|---|---|---|---|---|"]
     for nudge in ("none", "push"):
         open_, closed = (root / f"{policy}-loop_{nudge}_{hz}hz" for hz in (0, 10))
@@ -167,8 +167,8 @@ def byo_table(root: Path) -> str:
             return root / "byo" / f"{policy}_ycb_{robot}{suffix}"
         return root / f"{policy}_ycb_{robot}"
 
-    rows = ["| camera | width scale | robot | poses | imported checkpoint | shipped `grconvnet` (p; its-only:imported-only) | "
-            "`centroid` (p; its-only:imported-only) |",
+    rows = [("| camera | width scale | robot | poses | imported checkpoint | shipped `grconvnet` (p; its-only:imported-only) | "
+            "`centroid` (p; its-only:imported-only) |"),
             "|---|---|---|---|---|---|---|"]
     for camera, width_scale, variant in (("graspbench", 150, ""), ("graspbench", 112, "-w112"), ("jacquard", 150, "")):
         for robot in ("ur5", "floating"):
@@ -194,8 +194,8 @@ def byo_table(root: Path) -> str:
 def byo_rect_table(root: Path) -> str:
     """The same three on the real Jacquard sample images (rectangle metric; root/byo/rect_*_jacquard-samples_*),
     under each camera's intrinsics, paired by image against the imported checkpoint."""
-    rows = ["| intrinsics | imported checkpoint | shipped `grconvnet` (p; its-only:imported-only) | "
-            "`centroid` (p; its-only:imported-only) |", "|---|---|---|---|"]
+    rows = [("| intrinsics | imported checkpoint | shipped `grconvnet` (p; its-only:imported-only) | "
+            "`centroid` (p; its-only:imported-only) |"), "|---|---|---|---|"]
     for camera in ("jacquard", "graspbench"):
         def folder(policy: str) -> Path:
             return root / "byo" / f"rect_{policy}_jacquard-samples_{camera}-camera"
@@ -261,8 +261,8 @@ SHIPPED_RECORDS = {"ddnet": "policies/ddnet/weights/training.json",
 def final_size_curve_table(root: Path, repo: Path = REPO) -> str:
     """Per snapshot of each shipped network's training: steps, training loss, validation loss
     (where it was computed) and simulated success on the validation scenes (`bench select`)."""
-    rows = ["| policy | epoch | steps | training images | training loss | validation loss | "
-            "validation success (UR5) | shipped |", "|---|---|---|---|---|---|---|---|"]
+    rows = [("| policy | epoch | steps | training images | training loss | validation loss | "
+            "validation success (UR5) | shipped |"), "|---|---|---|---|---|---|---|---|"]
     for policy, rel in SHIPPED_RECORDS.items():
         path = repo / rel
         if not path.is_file():
