@@ -16,7 +16,7 @@ from bench.graded_stats import (
     sign_flip_test,
     simulated_power,
 )
-from bench.results.compare import compare_runs
+from bench.results.compare import compare_runs, format_compare
 from bench.results.gate import GRADED_TEST, gate, read_outcomes, write_baseline
 from bench.sim.trial.graded import PerturbConfig, draw_perturbation, friction_grade, friction_levels
 from bench.stats import mcnemar_exact
@@ -106,6 +106,12 @@ def test_compare_and_gate_pair_success_probabilities(tmp_path):
     result = compare_runs(base, worse)
     assert result["p_value"] == 1.0  # one-shot: nothing to tell them apart
     assert result["graded"]["b_higher"] == 0 and result["graded"]["p_value"] < 1e-6
+    # per object too: the one-shot columns agree, the success probabilities do not
+    row = result["per_object"][0]
+    assert (row["a_successes"], row["b_successes"]) == (2, 2) and row["probability_difference"] == pytest.approx(2 / 3)
+    table = format_compare(result)
+    assert "| o0 | 2/2 | 2/2 | +0 pts | 100.0% | 33.3% | +66.7 pts |" in table
+    assert "## Objects where A and B differ\n\nNone" in format_compare(compare_runs(base, base))
     verdict = gate(read_outcomes(worse), read_outcomes(base))
     assert verdict.test == GRADED_TEST and not verdict.passed
     assert gate(read_outcomes(base), read_outcomes(base)).passed

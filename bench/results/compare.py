@@ -139,14 +139,22 @@ def compare_runs(run_a: Path, run_b: Path, allow_partial: bool = False, allow_cr
     side_b = _side(run_b, sum_b, succ_b, shared)
     rows = [{"object": o, "a_successes": ka, "b_successes": kb, "trials": n, "difference": (ka - kb) / n}
             for o, (ka, kb, n) in per_obj.items()]
-    rows.sort(key=lambda r: (-abs(r["difference"]), r["object"]))  # ties: by name, for a stable table
+    graded = graded_comparison(prob_a, prob_b, shared)
+    if graded:  # each object's mean success probability too: one-shot verdicts can agree where the grasps do not
+        for r in rows:
+            keys = [k for k in shared if obj_a[k] == r["object"]]
+            r["a_probability"] = round(sum(prob_a[k] for k in keys) / len(keys), 6)
+            r["b_probability"] = round(sum(prob_b[k] for k in keys) / len(keys), 6)
+            r["probability_difference"] = round(r["a_probability"] - r["b_probability"], 6)
+    # the largest differences first (one-shot, then graded); ties by name, for a stable table
+    rows.sort(key=lambda r: (-abs(r["difference"]), -abs(r.get("probability_difference", 0.0)), r["object"]))
     return {"a": side_a, "b": side_b, "n": len(shared), "table": table,
             "difference": side_a["rate"] - side_b["rate"],
             "p_value": mcnemar_exact(table["a_only"], table["b_only"]),
             "unmatched": {"a": only_a, "b": only_b},
             "crashed": {"a": len(crashed_a), "b": len(crashed_b)},
             "config_differences": _config_differences(sum_a, sum_b),
-            "graded": graded_comparison(prob_a, prob_b, shared),
+            "graded": graded,
             "per_object": rows}
 
 
@@ -184,12 +192,23 @@ def format_compare(result: dict) -> str:
         lines.append(f"- Success probability (graded): A {100 * g['a']:.1f}%, B {100 * g['b']:.1f}%, "
                      f"{100 * g['difference']:+.1f} points; {g['test']} p = {g['p_value']:.4g} "
                      f"({g['a_higher']} scenes higher for A, {g['b_higher']} for B)")
-    differ = [r for r in result["per_object"] if r["a_successes"] != r["b_successes"]]
-    lines += ["", "## Objects where A and B differ", ""]
-    if differ:
-        lines += ["| object | A | B | difference |", "|---|---|---|---|"]
-        lines += [f"| {r['object']} | {r['a_successes']}/{r['trials']} | {r['b_successes']}/{r['trials']} | "
-                  f"{100 * r['difference']:+.0f} pts |" for r in differ]
-    else:
-        lines.append("None: A and B have the same successes on every object.")
+    lines += ["", "## Objects where A and B differ", ""] + _per_object_lines(result["per_object"], bool(g))
     return "\n".join(lines) + "\n"
+
+
+def _per_object_lines(rows: list[dict], graded: bool) -> list[str]:
+    """The objects whose one-shot successes differ, or for two graded runs whose success
+    probabilities differ too, as a Markdown table."""
+    differ = [r for r in rows if r["a_successes"] != r["b_successes"] or (graded and r["probability_difference"])]
+    if not differ:
+        return ["None: A and B have the same successes on every object"
+                + (" and the same success probabilities." if graded else ".")]
+    if not graded:
+        return ["| object | A | B | difference |", "|---|---|---|---|"] + [
+            f"| {r['object']} | {r['a_successes']}/{r['trials']} | {r['b_successes']}/{r['trials']} | "
+            f"{100 * r['difference']:+.0f} pts |" for r in differ]
+    return ["| object | A | B | difference | A success probability | B success probability | difference |",
+            "|---|---|---|---|---|---|---|"] + [
+        f"| {r['object']} | {r['a_successes']}/{r['trials']} | {r['b_successes']}/{r['trials']} | "
+        f"{100 * r['difference']:+.0f} pts | {100 * r['a_probability']:.1f}% | {100 * r['b_probability']:.1f}% | "
+        f"{100 * r['probability_difference']:+.1f} pts |" for r in differ]
