@@ -85,13 +85,7 @@ class TrialEnv(TrialState):
         wg = goal.wg
         k = wg.approach / np.linalg.norm(wg.approach)
         axis = wg.axis * np.cos(yaw) + np.cross(k, wg.axis) * np.sin(yaw) + k * np.dot(k, wg.axis) * (1 - np.cos(yaw))
-        moved = replace(wg, position=wg.position + shift, axis=axis)
-        R = moved.rotation()
-        pre = moved.position - moved.approach * self.cfg.pregrasp_distance
-        q_pre = self.robot.solve(self.model, pre, R, self.target)
-        if q_pre is None or self.robot.solve(self.model, moved.position, R, q_pre) is None:
-            return None
-        return Goal(moved, R, pre, q_pre)
+        return self.goal_for(replace(wg, position=wg.position + shift, axis=axis), self.target)
 
     def wrist_camera_pose(self) -> np.ndarray:
         return wrist_camera_pose(self)

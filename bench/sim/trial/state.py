@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 
 from bench.camera import metres_to_px, table_depth, view_geometry
-from bench.grasp import Grasp, folded, to_world
+from bench.grasp import Grasp, WorldGrasp, folded, to_world
 from bench.objects.asset import SimObject
 from bench.policy import Observation
 from bench.provenance import object_hash
@@ -282,14 +282,20 @@ class TrialState:
         jaw_px = metres_to_px(cfg.gripper.jaw, obs.K, table_depth(obs.depth))
         for index, grasp in enumerate(grasps):
             grasp = folded(grasp)
-            wg = to_world(grasp, obs.depth, obs.K, obs.cam_pose, jaw_px=jaw_px, cfg=cfg.world)
-            R = wg.rotation()
-            pre = wg.position - wg.approach * cfg.pregrasp_distance
-            q_pre = self.robot.solve(self.model, pre, R, start)
-            q_grasp = self.robot.solve(self.model, wg.position, R, q_pre) if q_pre is not None else None
-            if q_grasp is not None:
-                return index, grasp, Goal(wg, R, pre, q_pre)
+            goal = self.goal_for(to_world(grasp, obs.depth, obs.K, obs.cam_pose, jaw_px=jaw_px, cfg=cfg.world), start)
+            if goal is not None:
+                return index, grasp, goal
         return None
+
+    def goal_for(self, wg: WorldGrasp, start: np.ndarray) -> Goal | None:
+        """`wg` with IK solutions for its pre-grasp and grasp poses, solved from `start` (the
+        grasp pose from the pre-grasp's solution), or None when either has none."""
+        R = wg.rotation()
+        pre = wg.position - wg.approach * self.cfg.pregrasp_distance
+        q_pre = self.robot.solve(self.model, pre, R, start)
+        if q_pre is None or self.robot.solve(self.model, wg.position, R, q_pre) is None:
+            return None
+        return Goal(wg, R, pre, q_pre)
 
     def _phase(self, name: str, fn) -> None:
         t = time.perf_counter()
