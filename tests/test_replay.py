@@ -55,6 +55,23 @@ def test_replay_through_the_cli_and_its_refusals(small_run, capsys):
         replay_trial(small_run, "no_such_object", 0)
 
 
+def test_a_replay_of_another_object_build_says_so(small_run, tmp_path, capsys):
+    """A run recorded where the object came out differently (another machine's floating point)
+    fails its replay, and the replay names the asset hash as the reason."""
+    import shutil
+
+    run = tmp_path / "elsewhere"
+    shutil.copytree(small_run, run)
+    rows = _trials(run)
+    t = next(t for t in rows if t.get("image_grasp"))
+    t["asset_hash"] = "0" * 16
+    (run / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert replay_trial(run, t["object"], t["pose"])["differences"][0] == "asset_hash"
+    assert main(["replay", str(run), "--object", t["object"], "--pose", str(t["pose"])]) == 1
+    out = capsys.readouterr().out
+    assert "the object built here is not the one the run simulated" in out and "the run's 0000000000000000" in out
+
+
 def test_a_closed_loop_trial_replays_with_its_policy(tmp_path):
     base = RunConfig()
     cfg = replace(base, policy="centroid", objects="shapes", poses=1, limit=2, robot="floating",

@@ -57,7 +57,8 @@ def run_given_grasp(set_name: str, object_id: str, seed: int, line: str, robot: 
     obs = env.observe()
     on_phase = phase_snapshots(env, frames) if frames is not None else None
     result = env.execute([rect], obs, on_phase=on_phase)
-    return {"object": object_id, "objects": set_name, "units": units, "physics": asdict(scene_cfg.physics),
+    return {"object": object_id, "asset_hash": sim.asset_hash, "objects": set_name, "units": units,
+            "physics": asdict(scene_cfg.physics),
             "scene_seed": seed, "robot": robot, "jaw_m": jaw_m,
             "grasp": line, "scene_settled": scene.settled, "object_pose": scene.pose_dict(), **result.to_dict()}
 
