@@ -147,7 +147,7 @@ class WorldGrasp:
         return {"position": [round(float(v), 5) for v in self.position],
                 "approach": [round(float(v), 5) for v in self.approach],
                 "axis": [round(float(v), 5) for v in self.axis],
-                "opening_m": round(float(self.opening), 5), "jaw_m": round(float(self.jaw), 5)}
+                "opening_m": round(self.opening, 5), "jaw_m": round(self.jaw, 5)}
 
 
 def _segment_pixels(p1: np.ndarray, p2: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:

@@ -124,7 +124,7 @@ def main(args: argparse.Namespace) -> int:
     print(f"{'success' if r['success'] else r['reason']}" + (f" ({r['detail']})" if r.get("detail") else ""))
     if out["differences"]:
         for k in out["differences"]:
-            print(f"  {k}: stored {out['stored'][k]!r}, replayed {r[k]!r}")
+            print(f"  {k}: stored {json.dumps(out['stored'][k])}, replayed {json.dumps(r[k])}")  # as trials.jsonl
         print("the replay differs from the stored trial")
         if "asset_hash" in out["differences"]:
             print(f"  the object built here is not the one the run simulated: its mesh, hulls or mass properties differ "
