@@ -181,6 +181,18 @@ def test_format_compare(runs):
     assert "| o1 | 3/3 | 0/3 |" in md and "| o3 |" not in md  # only objects that differ
 
 
+def test_config_differences_are_named_to_the_field(tmp_path):
+    a = _write_run(tmp_path / "a", "pa", 0)
+    b = _write_run(tmp_path / "b", "pb", 1)
+    for folder, scene in ((a, {"camera": {"height": 0.7}, "appearance": "plain"}), (b, {"camera": {"height": 1.5}})):
+        summary = json.loads((folder / "summary.json").read_text())
+        summary["config"]["scene"] = scene
+        (folder / "summary.json").write_text(json.dumps(summary))
+    r = compare_runs(a, b)
+    assert r["config_differences"] == ["scene.appearance (A only)", "scene.camera.height"]
+    assert "differ in `scene.appearance` (A only), `scene.camera.height`." in format_compare(r)
+
+
 def test_cut_last_line_is_ignored(tmp_path, runs):
     cut = _write_run(tmp_path / "cut", "pa", 0, tail='{"object": "o1", "pose": 3, "scene_')
     assert compare_runs(cut, runs[1])["table"] == compare_runs(*runs)["table"]

@@ -96,11 +96,25 @@ def _side(folder: Path, summary: dict, success: dict[Key, bool], keys: list[Key]
 
 
 def _config_differences(sa: dict, sb: dict) -> list[str]:
-    """Config keys that differ, apart from the policy and which trials were run: a scene or
-    trial setting that differs changes what a 'same scene' means."""
-    ca, cb = sa.get("config") or {}, sb.get("config") or {}
-    skip = {"policy", "limit", "poses"}
-    return sorted(k for k in set(ca) | set(cb) if k not in skip and ca.get(k) != cb.get(k))
+    """Config fields that differ (dotted paths), apart from the policy and which trials were
+    run: a scene or trial setting that differs changes what a 'same scene' means. A field that
+    only one run records (added to graspbench after the other run was made) is marked "(A only)"
+    or "(B only)": the older run ran with that field's behaviour before it existed."""
+    out: list[str] = []
+
+    def walk(a: dict, b: dict, path: str) -> None:
+        for k in sorted(set(a) | set(b)):
+            if not path and k in ("policy", "limit", "poses"):
+                continue
+            if k not in a or k not in b:
+                out.append(f"{path}{k} ({'A' if k in a else 'B'} only)")
+            elif isinstance(a[k], dict) and isinstance(b[k], dict):
+                walk(a[k], b[k], f"{path}{k}.")
+            elif a[k] != b[k]:
+                out.append(f"{path}{k}")
+
+    walk(sa.get("config") or {}, sb.get("config") or {}, "")
+    return out
 
 
 def compare_runs(run_a: Path, run_b: Path, allow_partial: bool = False, allow_crashed: bool = False) -> dict:
@@ -170,8 +184,9 @@ def format_compare(result: dict) -> str:
     if cr.get("a") or cr.get("b"):
         lines += [f"Crashed units: {cr['a']} in A and {cr['b']} in B; their scenes were left out of both runs.", ""]
     if result.get("config_differences"):
-        lines += ["Note: the runs' configs differ in " + ", ".join(f"`{k}`" for k in result["config_differences"])
-                  + ".", ""]
+        named = [f"`{k.split(' (')[0]}`" + (f" ({k.split(' (')[1]}" if " (" in k else "")
+                 for k in result["config_differences"]]
+        lines += ["Note: the runs' configs differ in " + ", ".join(named) + ".", ""]
     lines += ["| | B success | B failure | total |", "|---|---|---|---|",
               f"| **A success** | {t['both']} | {t['a_only']} | {t['both'] + t['a_only']} |",
               f"| **A failure** | {t['b_only']} | {t['neither']} | {t['b_only'] + t['neither']} |",
