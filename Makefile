@@ -228,6 +228,9 @@ graded-results: setup
 	  $(GRADED)/dexnet_ycb_ur5_k3 --pair centroid dexnet --out $(GRADED)
 	$(BIN)/bench report $(GRADED)/centroid_ycb_ur5_k3 $(GRADED)/ddnet_ycb_ur5_k3 $(GRADED)/dexnet_ycb_ur5_k3 \
 	  --no-trials --out $(GRADED)/report
+	# the bisection's assumption, checked on a grid (README, Graded verdicts): about 4 min a policy on 2 cores
+	for p in centroid ddnet; do $(BIN)/python -m bench.measure.friction_monotone $(GRADED)/$${p}_ycb_ur5_k3 \
+	  --samples 60 --out $(GRADED)/friction_monotone_$$p.json || exit 1; done
 
 perf-dataset: setup
 	$(BIN)/python -m bench.measure.throughput
