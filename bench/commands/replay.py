@@ -129,7 +129,7 @@ def main(args: argparse.Namespace) -> int:
         if "asset_hash" in out["differences"]:
             print(f"  the object built here is not the one the run simulated: its mesh, hulls or mass properties differ "
                   f"(asset hash {r['asset_hash']}, the run's {out['stored']['asset_hash']}). On the same code and "
-                  "package versions that is another machine's floating point (README, Determinism), and every "
+                  "package versions that is another machine's floating point (README, Across machines), and every "
                   "later field can differ by as much")
         return 1
     print("the replay is the stored trial, field for field")

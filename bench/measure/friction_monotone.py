@@ -12,7 +12,7 @@ are all those above some threshold. Reported: the monotone fraction; for each gr
 threshold (the lowest level from which every higher level holds) against the bisection's
 min_friction; and the friction AP (the mean, over the levels, of the fraction held) from the grid
 and from the bisection's thresholds. A sampled grasp that does not succeed here at the profile's
-coefficient (another machine's floating point: README, Determinism) is counted and left out.
+coefficient (another machine's floating point: README, Across machines) is counted and left out.
 This is a measurement, not a test.
 """
 
