@@ -16,3 +16,17 @@ def shapes():
     from bench.objects.sets import resolve_set
 
     return {s.id: build_object(s) for s in resolve_set("shapes")}
+
+
+@pytest.fixture(scope="session")
+def shapes_dataset(tmp_path_factory):
+    """One labelled image of each `shapes` object, 8 candidates each, shared by the tests that
+    only read a data set (training, selection, the Dex-Net scorer): labelling is their main cost."""
+    from dataclasses import replace
+
+    from bench.labelling.generate import DatasetConfig, generate
+
+    out = tmp_path_factory.mktemp("shapes_dataset")
+    generate(DatasetConfig(objects="shapes", scenes_per_object=1,
+                           sampler=replace(DatasetConfig().sampler, candidates=8)), out, show_progress=False)
+    return out

@@ -64,28 +64,22 @@ def test_cem_concentrates_on_the_best_mode_of_a_known_score() -> None:
     assert np.linalg.norm(X[0] - best) < np.linalg.norm(X0[np.argmax(score(X0))] - best) + 1e-9
 
 
-def test_shipped_scorer_ranks_held_out_positives_above_negatives(tmp_path) -> None:
+def test_shipped_scorer_ranks_held_out_positives_above_negatives(shapes_dataset) -> None:
     """On objects it never saw (the `shapes` set; it was trained on `random`), the shipped
     scorer's ROC AUC is above chance. (On the test split of its data set it is reported in
     the README: `python -m policies.dexnet.train policies/dexnet/weights data/random400`.)"""
-    from dataclasses import replace
-
     import torch
 
     from bench.data.jacquard import iter_jacquard
-    from bench.labelling.generate import DatasetConfig, generate
     from policies.dexnet.model import GQCNN, GQConfig
     from policies.dexnet.policy import DexNet
     from policies.dexnet.train import DexNetTask
     from policies.training.data import TrainingImage, read_candidates
     from policies.training.weights import load_state, read_config
 
-    cfg = DatasetConfig(objects="shapes", scenes_per_object=1, limit=7,
-                        sampler=replace(DatasetConfig().sampler, candidates=24))
-    generate(cfg, tmp_path, show_progress=False)
     images = [TrainingImage("", s.object_id, s.rgb, s.depth, np.zeros((0, 2, 2)), np.zeros(0), [],
-                            read_candidates(tmp_path / s.object_id / f"{s.image_id}_candidates.jsonl"))
-              for s in iter_jacquard(tmp_path)]
+                            read_candidates(shapes_dataset / s.object_id / f"{s.image_id}_candidates.jsonl"))
+              for s in iter_jacquard(shapes_dataset)]
     labels = [ok for im in images for _, ok in im.candidates]
     assert 0 < sum(labels) < len(labels)
     model = GQCNN(GQConfig(**read_config(DexNet.shipped)["model"]))

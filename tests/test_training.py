@@ -10,7 +10,6 @@ from pathlib import Path
 import pytest
 
 from bench.errors import BenchError
-from bench.labelling.generate import DatasetConfig, generate
 from policies.training.loop import TrainConfig, learning_rate
 
 
@@ -30,11 +29,8 @@ def test_the_learning_rate_warms_up_decays_and_then_holds():
 
 
 @pytest.fixture(scope="module")
-def shapes_data(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("data")
-    generate(DatasetConfig(objects="shapes", scenes_per_object=1,
-                           sampler=replace(DatasetConfig().sampler, candidates=8)), out, show_progress=False)
-    return out
+def shapes_data(shapes_dataset) -> Path:
+    return shapes_dataset  # conftest.py: read only here
 
 
 def test_snapshots_resumes_and_selection_by_simulated_success(shapes_data, tmp_path, capsys):
