@@ -2,7 +2,6 @@
 scenes, split and labels, and the carried labels replay in the new set's own scenes."""
 
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -11,18 +10,12 @@ import pytest
 
 from bench.cli import main
 from bench.data.jacquard import read_grasps_txt
-from bench.labelling.generate import DatasetConfig, generate
 from bench.measure.replay import replay
-
-SMALL = DatasetConfig(objects="shapes", scenes_per_object=1, limit=3,
-                      sampler=replace(DatasetConfig().sampler, candidates=12))
 
 
 @pytest.fixture(scope="module")
-def source(tmp_path_factory):
-    out = tmp_path_factory.mktemp("src")
-    generate(SMALL, out, show_progress=False)
-    return out
+def source(shapes_dataset):
+    return shapes_dataset  # conftest.py: read only here (--rerender writes elsewhere)
 
 
 @pytest.fixture(scope="module")
