@@ -36,11 +36,11 @@ def phase_snapshots(env: TrialEnv, frames: Path) -> Callable[[str], None]:
     return snap
 
 
-def run_given_grasp(set_name: str, object_id: str, seed: int, line: str, robot: str = "ur5",
-                    jaw_m: float | None = None, scene_cfg: SceneConfig | None = None,
-                    trial_cfg: TrialConfig | None = None, frames: Path | None = None,
-                    units: str | None = None) -> dict:
-    """Execute one grasp line in one scene; with `frames`, save a side view after each phase."""
+def given_grasp_setup(set_name: str, object_id: str, seed: int, line: str, robot: str = "ur5",
+                      jaw_m: float | None = None, scene_cfg: SceneConfig | None = None,
+                      trial_cfg: TrialConfig | None = None, units: str | None = None):
+    """What executing one grasp line in one scene needs: (sim, scene, env reset to the scene,
+    its observation, the line's rectangle). `jaw_m` None: the line's jaw picks the nearest size."""
     scene_cfg = scene_cfg or SceneConfig()
     trial_cfg = replace(trial_cfg or TrialConfig(), robot=robot)
     try:
@@ -54,7 +54,18 @@ def run_given_grasp(set_name: str, object_id: str, seed: int, line: str, robot: 
         jaw_m = nearest_jaw_size(rect.jaw, cam.K, cam.height - scene.object_pos[2])
     env = sim.env(jaw_m)
     env.reset(scene)
-    obs = env.observe()
+    return sim, scene, env, env.observe(), rect
+
+
+def run_given_grasp(set_name: str, object_id: str, seed: int, line: str, robot: str = "ur5",
+                    jaw_m: float | None = None, scene_cfg: SceneConfig | None = None,
+                    trial_cfg: TrialConfig | None = None, frames: Path | None = None,
+                    units: str | None = None) -> dict:
+    """Execute one grasp line in one scene; with `frames`, save a side view after each phase."""
+    scene_cfg = scene_cfg or SceneConfig()
+    sim, scene, env, obs, rect = given_grasp_setup(set_name, object_id, seed, line, robot, jaw_m, scene_cfg,
+                                                   trial_cfg, units)
+    jaw_m = env.cfg.gripper.jaw
     on_phase = phase_snapshots(env, frames) if frames is not None else None
     result = env.execute([rect], obs, on_phase=on_phase)
     return {"object": object_id, "asset_hash": sim.asset_hash, "objects": set_name, "units": units,

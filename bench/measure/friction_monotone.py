@@ -22,17 +22,14 @@ import argparse
 import json
 import multiprocessing as mp
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 from bench.commands.replay import grasp_line, run_config
-from bench.grasp import Rectangle
-from bench.objects.sets import find_object, resolve_set
+from bench.commands.trial import given_grasp_setup
 from bench.results.runs import open_run
-from bench.sim.object_sim import ObjectSim
 from bench.sim.trial.graded import GradedConfig, execute_again, friction_grade, grasp_friction_default
 
 
@@ -47,16 +44,15 @@ def _grid_threshold(levels: list[float], held: list[bool]) -> float | None:
     return threshold
 
 
-def grasp_curve(run_dir: str, trial: dict, levels: int) -> dict:
-    """One success of the run: its outcome at each grid level and its bisection threshold."""
-    cfg = run_config(open_run(Path(run_dir)).config)
-    tcfg = replace(cfg.trial, robot=cfg.robot)
-    sim = ObjectSim.open(find_object(resolve_set(cfg.objects, cfg.units), trial["object"]), cfg.scene, tcfg)
-    scene = sim.scene(trial["scene_seed"])
-    env = sim.env(tcfg.gripper.jaw)
-    env.reset(scene)
-    obs = env.observe()
-    grasps = [Rectangle.parse(grasp_line(trial["image_grasp"]))]
+def grasp_curve(config: dict, trial: dict, levels: int) -> dict:
+    """One success of the run whose config.json is `config`: its outcome at each grid level
+    and its bisection threshold."""
+    cfg = run_config(config)
+    _, scene, env, obs, rect = given_grasp_setup(cfg.objects, trial["object"], trial["scene_seed"],
+                                                 grasp_line(trial["image_grasp"]), robot=cfg.robot,
+                                                 jaw_m=cfg.trial.gripper.jaw, scene_cfg=cfg.scene,
+                                                 trial_cfg=cfg.trial, units=cfg.units)
+    grasps = [rect]
     graded = GradedConfig()
     default = grasp_friction_default(env)
     grid = [round(float(v), 5) for v in np.linspace(default, graded.friction_floor, levels)]
@@ -90,7 +86,7 @@ def measure(run_dir: Path, samples: int, levels: int, seed: int = 0, workers: in
     chosen = [successes[i] for i in sorted(rng.choice(len(successes), min(samples, len(successes)), replace=False))]
     # spawned, as bench.execution's workers are: a forked child inherits the parent's GL context and threads
     with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(grasp_curve, str(run_dir), t, levels) for t in chosen]
+        futures = [pool.submit(grasp_curve, run.config, t, levels) for t in chosen]
         rows = [f.result() for f in tqdm(futures, desc="friction curves", unit="grasp", disable=not show_progress)]
     kept = [r for r in rows if r["succeeds_here"]]
     grid = kept[0]["levels"] if kept else []

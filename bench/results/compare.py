@@ -140,25 +140,26 @@ def compare_runs(run_a: Path, run_b: Path, allow_partial: bool = False, allow_cr
     if (only_a or only_b) and not allow_partial:
         raise BenchError(f"{run_a} and {run_b} are not of the same scenes: {only_a} trials of A and {only_b} "
                          f"of B have no partner; allow a partial comparison to use the {len(shared)} that pair up")
+    graded = graded_comparison(prob_a, prob_b, shared)
     table = {"both": 0, "a_only": 0, "b_only": 0, "neither": 0}
-    per_obj: dict[str, list[int]] = {}  # object -> [A successes, B successes, trials]
+    per_obj: dict[str, list[float]] = {}  # object -> [A successes, B successes, trials, A and B probability sums]
     for key in shared:
         a, b = succ_a[key], succ_b[key]
         table["both" if a and b else "a_only" if a else "b_only" if b else "neither"] += 1
-        row = per_obj.setdefault(obj_a[key], [0, 0, 0])
+        row = per_obj.setdefault(obj_a[key], [0, 0, 0, 0.0, 0.0])
         row[0] += a
         row[1] += b
         row[2] += 1
+        if graded:
+            row[3] += prob_a[key]
+            row[4] += prob_b[key]
     side_a = _side(run_a, sum_a, succ_a, shared)
     side_b = _side(run_b, sum_b, succ_b, shared)
     rows = [{"object": o, "a_successes": ka, "b_successes": kb, "trials": n, "difference": (ka - kb) / n}
-            for o, (ka, kb, n) in per_obj.items()]
-    graded = graded_comparison(prob_a, prob_b, shared)
+            for o, (ka, kb, n, _, _) in per_obj.items()]
     if graded:  # each object's mean success probability too: one-shot verdicts can agree where the grasps do not
-        for r in rows:
-            keys = [k for k in shared if obj_a[k] == r["object"]]
-            r["a_probability"] = round(sum(prob_a[k] for k in keys) / len(keys), 6)
-            r["b_probability"] = round(sum(prob_b[k] for k in keys) / len(keys), 6)
+        for r, (_, _, n, pa, pb) in zip(rows, per_obj.values(), strict=True):
+            r["a_probability"], r["b_probability"] = round(pa / n, 6), round(pb / n, 6)
             r["probability_difference"] = round(r["a_probability"] - r["b_probability"], 6)
     # the largest differences first (one-shot, then graded); ties by name, for a stable table
     rows.sort(key=lambda r: (-abs(r["difference"]), -abs(r.get("probability_difference", 0.0)), r["object"]))
