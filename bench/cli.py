@@ -9,7 +9,16 @@ import importlib
 import sys
 from collections.abc import Callable
 
-from bench.commands.common import add_allow_crashed, add_execution, add_physics, add_policy_opt, add_set_args, add_units
+from bench.commands.common import (
+    SCENE_KINDS,
+    add_allow_crashed,
+    add_clutter,
+    add_execution,
+    add_physics,
+    add_policy_opt,
+    add_set_args,
+    add_units,
+)
 from bench.errors import BenchError
 from bench.sim.robot import ROBOTS
 
@@ -58,7 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("scene", help=_help("scene"))
     add_set_args(p)
     add_physics(p)
-    p.add_argument("--object", required=True)
+    p.add_argument("--object", default="", help="the object (--scene single)")
+    add_clutter(p)
+    p.add_argument("--index", type=int, default=0, help="pile or packed: which scene of a run seeded --seed")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True)
     p = sub.add_parser("trial", help=_help("trial"))
@@ -86,6 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_set_args(p)
     add_physics(p)
     p.add_argument("--poses", type=int, default=5, help="stable poses per object (5: see README, Statistics)")
+    add_clutter(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--robot", choices=list(ROBOTS), default="ur5")
     p.add_argument("--out", default="")
@@ -122,6 +134,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_units(p)
     add_physics(p)
     p.add_argument("--scenes-per-object", type=int, default=2)
+    p.add_argument("--scene", default="single", choices=SCENE_KINDS,
+                   help="single (the only kind bench dataset labels so far)")
     p.add_argument("--out", required=True)
     p.add_argument("--limit", type=int, default=0, help="only the first N objects")
     add_execution(p)

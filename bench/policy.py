@@ -39,9 +39,13 @@ class Observation:
     geometry: ViewGeometry | None = None
     meta: dict = field(default_factory=dict)  # object id, seed, camera: for files and reports, never for policies
 
-    def for_policy(self, allow_mask: bool) -> Observation:
-        """The same arrays and geometry, without `meta`, and without the mask unless the run allows it."""
-        return Observation(self.rgb, self.depth, self.mask if allow_mask else None, self.K, self.cam_pose, self.geometry)
+    def for_policy(self, allow_mask: bool, privileged: bool = False) -> Observation:
+        """The same arrays and geometry, without `meta`, and without the mask unless the run allows it.
+        `privileged` (a policy that declares `privileged = True`, recorded in the run): `meta`'s
+        per-pixel `instance_ids` of a clutter scene are kept, and nothing else of it."""
+        meta = {"instance_ids": self.meta["instance_ids"]} if privileged and "instance_ids" in self.meta else {}
+        return Observation(self.rgb, self.depth, self.mask if allow_mask else None, self.K, self.cam_pose, self.geometry,
+                           meta)
 
 
 PolicyInput = Observation  # the name in policies' signatures: the same type

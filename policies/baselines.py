@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from bench.camera import JAW_M, MAX_OPENING_M
@@ -35,11 +36,31 @@ class RandomAntipodal:
         return [Rectangle(float(mid[0]), float(mid[1]), theta, neg + pos + 4, metres_to_px(JAW_M, obs))]
 
 
+# Mask parts smaller than this are specks, not objects (a 4 x 5 px blob is under 1 cm across at the table).
+MIN_PART_PX = 20
+
+
+def mask_parts(mask: np.ndarray, depth: np.ndarray) -> list[np.ndarray]:
+    """The mask's connected parts of at least MIN_PART_PX pixels, the highest (nearest the
+    camera, by median depth) first: in a pile the top object is the one least covered."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    parts = [labels == k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= MIN_PART_PX]
+    return sorted(parts, key=lambda part: float(np.median(depth[part])))
+
+
 class MaskCentroid:
-    """Grasp through the mask centroid across its minor axis, opening from the mask."""
+    """Grasp through the mask centroid across its minor axis, opening from the mask. A mask of
+    several parts (several objects apart on the table) gets one such grasp per part, the
+    highest part first (mask_parts); a mask of one part, as a single object's, is planned as one."""
 
     def plan(self, obs: PolicyInput) -> list[Rectangle]:
         mask = object_mask(obs)
+        parts = mask_parts(mask, obs.depth)
+        if len(parts) <= 1:
+            return self._plan_part(mask, obs)
+        return [g for part in parts for g in self._plan_part(part, obs)]
+
+    def _plan_part(self, mask: np.ndarray, obs: PolicyInput) -> list[Rectangle]:
         ys, xs = np.nonzero(mask)
         if len(xs) < 3:
             return []

@@ -105,3 +105,17 @@ def add_set_args(p: argparse.ArgumentParser, positional: bool = False) -> None:
     else:
         p.add_argument("--objects", default="ycb", help="set name (ycb, random, shapes) or a folder of meshes")
     add_units(p)
+
+
+SCENE_KINDS = ("single", "pile", "packed")  # bench.sim.clutter.SCENE_KINDS (not imported: no MuJoCo here)
+
+
+def add_clutter(p: argparse.ArgumentParser) -> None:
+    """--scene, --objects-per-scene, --scenes (bench.engine.clutter)."""
+    p.add_argument("--scene", default="single", choices=SCENE_KINDS,
+                   help="single: one object per scene (default); pile or packed: several objects, cleared attempt "
+                        "by attempt (README, Clutter)")
+    p.add_argument("--objects-per-scene", type=int, default=None, metavar="N",
+                   help="objects in a pile or packed scene (default 5)")
+    p.add_argument("--scenes", type=int, default=None, metavar="N",
+                   help="how many seeded pile or packed scenes (default 100); --poses is for --scene single")

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from bench.commands.common import crash_exit, execution_config, scene_config
+from bench.errors import BenchError
 from bench.results.runs import SCENES_FILE
 
 
@@ -15,6 +16,9 @@ def main(args: argparse.Namespace) -> int:
 
     from bench.labelling.generate import DatasetConfig, generate
 
+    if getattr(args, "scene", "single") != "single":
+        raise BenchError(f"bench dataset --scene {args.scene}: labelling cluttered images is not built yet; "
+                         "bench dataset labels single-object scenes (--scene single)")
     if args.rerender:
         return _rerender(args)
     base = DatasetConfig()

@@ -36,6 +36,7 @@ from bench.results.runs import (
     trial_stem,
 )
 from bench.results.summary import summarize, write_summary, write_tables
+from bench.sim.clutter import ClutterConfig
 from bench.sim.object_sim import ObjectSim
 from bench.sim.scene import SceneConfig, UnsettledScene, scene_seed
 from bench.sim.trial import FAILURE_REASONS, TrialConfig, TrialEnv, TrialResult
@@ -64,6 +65,11 @@ class RunConfig:
     # --repeats, --perturb, --friction-grade (bench.sim.trial.graded); None: the one-shot
     # trial, and then not in config.json, so one-shot runs and their folders are unchanged.
     graded: GradedConfig | None = None
+    # --scene pile|packed (bench.engine.clutter): scenes of several objects, cleared attempt by
+    # attempt; None: single-object scenes, and then neither field is in config.json, so
+    # single-object runs and their folders are unchanged.
+    clutter: ClutterConfig | None = None
+    scenes: int = 0  # --scenes: how many seeded clutter scenes
 
 
 def run_one(env: TrialEnv, scene, policy, seed: int, allow_mask: bool,
@@ -121,7 +127,7 @@ def objects_of_split(specs: list[ObjectSpec], split: str) -> list[ObjectSpec]:
 def _identity(config: dict) -> dict:
     """What every trial depends on; --limit and --poses only choose which trials exist, so a
     run can be extended in place."""
-    return {k: v for k, v in config.items() if k not in ("limit", "poses", "split")}
+    return {k: v for k, v in config.items() if k not in ("limit", "poses", "split", "scenes")}
 
 
 def save_observation(obs: Observation, folder: Path, name: str) -> None:
@@ -318,6 +324,12 @@ def run_benchmark(cfg: RunConfig, out: Path, show_progress: bool = True, save_ob
     config_doc = json.loads(json.dumps(asdict(cfg)))
     if cfg.graded is None:
         del config_doc["graded"]
+    if cfg.clutter is None:
+        del config_doc["clutter"], config_doc["scenes"]
+    else:
+        from bench.engine.clutter import run_clutter
+
+        return run_clutter(cfg, specs, out, config_doc, _identity, show_progress, save_observations, execution)
     folder = RunFolder(out, config_doc, _identity, records=TRIALS_FILE, extras=TIMINGS_FILE,
                        legacy_fields=LEGACY_FIELDS)
     finished = folder.open()
@@ -402,7 +414,10 @@ def main(args: argparse.Namespace) -> int:
                     split=args.split or None, units=args.units, poses=args.poses, seed=args.seed,
                     robot=args.robot, limit=args.limit, allow_mask=args.allow_mask,
                     plan_time_limit_s=args.plan_time_limit, scene=scene_config(args), trial=trial,
-                    graded=graded_config(args.repeats, args.perturb, args.friction_grade))
+                    graded=graded_config(args.repeats, args.perturb, args.friction_grade),
+                    clutter=clutter_config(args), scenes=args.scenes if args.scene != "single" else 0)
+    if cfg.clutter is not None:
+        return _main_clutter(cfg, args)
     out = Path(args.out or f"results/{args.policy.replace(':', '_').replace('.', '_')}_{args.objects.strip('/').replace('/', '_')}_{args.robot}")
     summary = run_benchmark(cfg, out, save_observations=args.observations, video=args.video,
                             execution=execution_config(args), shared_planner=args.shared_planner)
@@ -415,3 +430,31 @@ def main(args: argparse.Namespace) -> int:
               f"(opening_clipped in {out / TRIALS_FILE})", file=sys.stderr)
     return crash_exit(summary["crashed"], summary["trials"] + summary["crashed"], "trials",
                       f'the "crashed" lines of {out / TRIALS_FILE}')
+
+
+def clutter_config(args: argparse.Namespace) -> ClutterConfig | None:
+    """--scene, --objects-per-scene (None: single-object scenes)."""
+    if args.scene == "single":
+        if args.objects_per_scene is not None or args.scenes is not None:
+            raise BenchError("--objects-per-scene and --scenes need --scene pile or packed")
+        return None
+    if args.poses != 5:
+        raise BenchError("--poses is for --scene single; clutter runs take --scenes N")
+    n = 5 if args.objects_per_scene is None else args.objects_per_scene
+    if n < 1:
+        raise BenchError(f"--objects-per-scene {n}: give at least 1")
+    if args.scenes is None:
+        args.scenes = 100
+    return ClutterConfig(kind=args.scene, objects_per_scene=n)
+
+
+def _main_clutter(cfg: RunConfig, args: argparse.Namespace) -> int:
+    out = Path(args.out or f"results/{args.policy.replace(':', '_').replace('.', '_')}_"
+                           f"{args.objects.strip('/').replace('/', '_')}_{args.scene}{cfg.clutter.objects_per_scene}_{args.robot}")
+    summary = run_benchmark(cfg, out, save_observations=args.observations, video=args.video,
+                            execution=execution_config(args), shared_planner=args.shared_planner)
+    print((out / PER_OBJECT_MD).read_text())
+    print(f"{summary['policy']}: {summary['successes']}/{summary['attempts']} attempts succeeded, "
+          f"{summary['cleared']}/{summary['objects']} objects cleared over {summary['scenes']} scenes; results in {out}/")
+    return crash_exit(summary["crashed"], summary["scenes"] + summary["crashed"], "scenes",
+                      f'the "crashed" lines of {out / "scenes.jsonl"}')

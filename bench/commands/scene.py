@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from bench.commands.common import scene_config
+from bench.errors import BenchError
 from bench.objects.sets import find_object, resolve_set
 from bench.results.runs import file_safe
 from bench.sim.object_sim import ObjectSim
@@ -28,7 +29,51 @@ def write_scene(set_name: str, object_id: str, seed: int, out: Path, units: str 
     return write_observation(obs, out, f"{seed}_{file_safe(object_id)}", extra, xml=sim.scene_spec.to_xml())
 
 
+def write_clutter_scene(set_name: str, kind: str, n: int, seed: int, index: int, out: Path,
+                        units: str | None = None, cfg: SceneConfig | None = None) -> list[Path]:
+    """Scene `index` of a `bench run --scene KIND --objects-per-scene N --seed SEED`, settled and
+    rendered without the robot; the JSON lists its objects and their poses."""
+    from bench.objects.asset import build_object
+    from bench.sim.clutter import ClutterConfig, build_clutter_model, clutter_seed, draw_objects, settled_clutter_scene
+    from bench.sim.trial import TrialConfig
+    from bench.sim.trial.clutter import ClutterTrialEnv
+
+    cfg = cfg or SceneConfig()
+    clutter = ClutterConfig(kind=kind, objects_per_scene=n)
+    specs = {s.id: s for s in resolve_set(set_name, units)}
+    objs = [build_object(specs[i]) for i in draw_objects(list(specs), n, seed, index)]
+    spec, model = build_clutter_model(objs, cfg)
+    walled = build_clutter_model(objs, cfg, clutter)[1] if kind == "pile" else None
+    scene = settled_clutter_scene(objs, clutter_seed(seed, index), cfg, clutter, model, walled)
+    env = ClutterTrialEnv(objs, cfg, TrialConfig(), alone_model=model)
+    env.reset(scene)
+    obs = env.observe()
+    extra = {"object_set": set_name, "scene_kind": kind, "scene_index": index, "run_seed": seed,
+             "scene_seed": scene.seed, "objects": scene.ids, "object_poses": scene.poses(),
+             "settle_time_s": round(scene.settle_time, 3), "drop_attempts": scene.attempts}
+    instances = obs.meta.pop("instance_ids")
+    paths = write_observation(obs, out, f"{kind}{n}_{seed}_{index}", extra, xml=spec.to_xml())
+    inst_path = out / f"{kind}{n}_{seed}_{index}_instances.png"
+    import cv2
+
+    cv2.imwrite(str(inst_path), (instances + 1).astype("uint16"))  # 0: no object, k: object k - 1
+    return [*paths, inst_path]
+
+
 def main(args: argparse.Namespace) -> int:
+    if args.scene != "single":
+        if args.object:
+            raise BenchError("--object is for --scene single; a pile or packed scene draws its objects (--seed, --index)")
+        n = 5 if args.objects_per_scene is None else args.objects_per_scene
+        paths = write_clutter_scene(args.objects, args.scene, n, args.seed, args.index, Path(args.out),
+                                    units=args.units, cfg=scene_config(args))
+        for p in paths:
+            print(p)
+        return 0
+    if not args.object:
+        raise BenchError("--object is needed for --scene single")
+    if args.objects_per_scene is not None or args.scenes is not None:
+        raise BenchError("--objects-per-scene and --scenes need --scene pile or packed")
     paths = write_scene(args.objects, args.object, args.seed, Path(args.out), units=args.units, cfg=scene_config(args))
     for p in paths:
         print(p)

@@ -78,7 +78,17 @@ def _config_value(kind: object, value: object) -> object:
 
 
 def unit_key(record: dict) -> UnitKey:
+    """(object, pose) of a trial or an image; ("scene", index) of a clutter scene."""
+    if "object" not in record and "scene" in record:
+        return "scene", record["scene"]
     return record["object"], record["pose"]
+
+
+def unit_fields(record: dict) -> dict:
+    """The fields of `record` that name its unit (a side file's line carries them)."""
+    if "object" not in record and "scene" in record:
+        return {"scene": record["scene"]}
+    return {"object": record["object"], "pose": record["pose"]}
 
 
 def write_lines_atomic(path: Path, rows: Iterable[dict]) -> None:
@@ -189,7 +199,7 @@ class RunFolder:
         # The side line first: a record is only done once its line is complete, and a unit
         # whose record was cut is redone, so its side line is rewritten too.
         if extra is not None and self._extras is not None:
-            self._extras.write(json.dumps({"object": record["object"], "pose": record["pose"], **extra}) + "\n")
+            self._extras.write(json.dumps({**unit_fields(record), **extra}) + "\n")
             self._extras.flush()
         self._records.write(json.dumps(record) + "\n")
         self._records.flush()

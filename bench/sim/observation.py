@@ -28,8 +28,10 @@ _HIDDEN_GROUP = 5
 
 
 def observe(model: mujoco.MjModel, data: mujoco.MjData, cfg: SceneConfig, meta: dict | None = None,
-            hidden_geoms: np.ndarray | list[int] = ()) -> Observation:
-    """The fixed camera's view; `hidden_geoms` (the parked robot) are not drawn."""
+            hidden_geoms: np.ndarray | list[int] = (), instance_of_geom: np.ndarray | None = None) -> Observation:
+    """The fixed camera's view; `hidden_geoms` (the parked robot) are not drawn.
+    `instance_of_geom` (several objects: each geom's object index, -1 for the rest): the mask is
+    every object, and meta["instance_ids"] the object index of each pixel (-1: none)."""
     cam = cfg.camera
     renderer = shared_renderer(cam.width, cam.image_height)
     hidden = np.asarray(list(hidden_geoms), int)
@@ -39,8 +41,12 @@ def observe(model: mujoco.MjModel, data: mujoco.MjData, cfg: SceneConfig, meta: 
         rgb, depth, geom_ids = renderer.render(model, data, CAMERA)
     finally:
         model.geom_group[hidden] = saved_groups
-    mask = np.isin(geom_ids, object_geom_ids(model))
-    return Observation(rgb=rgb, depth=depth, mask=mask, K=cam.K, cam_pose=cam.pose, meta=meta or {})
+    if instance_of_geom is None:
+        mask = np.isin(geom_ids, object_geom_ids(model))
+        return Observation(rgb=rgb, depth=depth, mask=mask, K=cam.K, cam_pose=cam.pose, meta=meta or {})
+    instances = np.where(geom_ids >= 0, instance_of_geom[np.maximum(geom_ids, 0)], -1).astype(np.int16)
+    return Observation(rgb=rgb, depth=depth, mask=instances >= 0, K=cam.K, cam_pose=cam.pose,
+                       meta={**(meta or {}), "instance_ids": instances})
 
 
 

@@ -187,26 +187,27 @@ def look_at(eye: list[float], target: list[float]) -> list[float]:
     return quat.tolist()
 
 
-def add_object(spec: mujoco.MjSpec, obj: SimObject, physics: PhysicsConfig) -> mujoco.MjsBody:
-    body = spec.worldbody.add_body(name=OBJECT_BODY, pos=[0, 0, 0.5])
-    body.add_freejoint(name="object_free")
+def add_object(spec: mujoco.MjSpec, obj: SimObject, physics: PhysicsConfig, name: str = OBJECT_BODY) -> mujoco.MjsBody:
+    """The object as a free body `name` (joint `{name}_free`, geoms `{name}_visual` and `{name}_hull{i}`)."""
+    body = spec.worldbody.add_body(name=name, pos=[0, 0, 0.5])
+    body.add_freejoint(name=f"{name}_free")
     body.explicitinertial = True
     body.mass = obj.mass.mass
     body.ipos = list(obj.mass.com)
     body.iquat = list(obj.mass.iquat)
     body.inertia = list(obj.mass.inertia)
-    vis_name = "object_visual"
+    vis_name = f"{name}_visual"
     vmesh = spec.add_mesh(name=vis_name)
     vmesh.uservert = np.asarray(obj.mesh.vertices, dtype=np.float32).flatten().tolist()
     vmesh.userface = np.asarray(obj.mesh.faces, dtype=np.int32).flatten().tolist()
     vmesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
-    body.add_geom(name="object_visual", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=vis_name, contype=0,
+    body.add_geom(name=vis_name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=vis_name, contype=0,
                   conaffinity=0, group=VISUAL_GROUP, rgba=list(obj.rgba), mass=0)
     for i, hull in enumerate(obj.hulls):
-        m = spec.add_mesh(name=f"object_hull{i}")
+        m = spec.add_mesh(name=f"{name}_hull{i}")
         m.uservert = np.asarray(hull, dtype=np.float32).flatten().tolist()
         m.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX
-        body.add_geom(name=f"object_hull{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=m.name,
+        body.add_geom(name=f"{name}_hull{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=m.name,
                       group=HULL_GROUP, rgba=[0.2, 0.8, 0.2, 0.5], mass=0,
                       contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY)
     apply_contact_settings(spec, physics)
@@ -273,21 +274,29 @@ class RestTest:
 def settle(model: mujoco.MjModel, data: mujoco.MjData, cfg: SceneConfig, hull_points: np.ndarray) -> tuple[bool, float]:
     """Step until no hull point moved more than `settle_tolerance` over `settle_hold` seconds
     (or the time cap); the object's velocity is then zeroed."""
-    dof = object_dof_adr(model)
     body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, OBJECT_BODY)
+    return settle_bodies(model, data, cfg, [body], [hull_points], [object_dof_adr(model)])
+
+
+def settle_bodies(model: mujoco.MjModel, data: mujoco.MjData, cfg: SceneConfig, bodies: list[int],
+                  hull_points: list[np.ndarray], dof_adrs: list[int]) -> tuple[bool, float]:
+    """settle() for several free bodies at once: at rest when every one of them is, by the
+    same test; their velocities are then zeroed."""
     dt = model.opt.timestep
     chunk = max(1, int(round(cfg.settle_hold / dt / REST_LOOKS)))
-    rest = RestTest(hull_points, cfg.settle_tolerance)
+    tests = [RestTest(h, cfg.settle_tolerance) for h in hull_points]
     t, settled = 0.0, False
     while t < cfg.settle_time_cap:
         mujoco.mj_step(model, data, nstep=chunk)
         t += chunk * dt
         if not np.isfinite(data.qpos).all():
             break
-        if rest.at_rest(data, body):
+        # every test is fed every look, so that each keeps its own window
+        if all([rest.at_rest(data, body) for rest, body in zip(tests, bodies)]):
             settled = True
             break
-    data.qvel[dof:dof + 6] = 0.0
+    for dof in dof_adrs:
+        data.qvel[dof:dof + 6] = 0.0
     mujoco.mj_forward(model, data)
     return settled, t
 

@@ -22,14 +22,13 @@ from bench.sim.robot import make_robot
 from bench.sim.robot.base import Robot
 from bench.sim.robot.gripper import FingerDrive, GripperHandles
 from bench.sim.scene import (
+    OBJECT_BODY,
     REST_LOOKS,
     RestTest,
     Scene,
     SceneConfig,
     apply_contact_settings,
     build_scene_model,
-    object_geom_ids,
-    object_qpos_adr,
     scene_spec,
     warnings_raised,
 )
@@ -46,22 +45,18 @@ class TrialState:
         """`alone_model`: build_scene_model(obj, scene_cfg)'s model, when the caller has it
         (one compile less per object)."""
         self.obj, self.scene_cfg, self.cfg = obj, scene_cfg, trial_cfg
-        spec = scene_spec(obj, scene_cfg)
+        spec = self._world_spec()
         self.robot: Robot = make_robot(trial_cfg.robot)
         self.robot.build(spec, trial_cfg.gripper)
         apply_contact_settings(spec, scene_cfg.physics)
         self.spec = spec
-        self.model = compile_cached(spec, ["trial", object_hash(obj), obj.spec.id, asdict(scene_cfg),
-                                           asdict(trial_cfg)])
+        self.model = compile_cached(spec, self._model_inputs())
         self.data = mujoco.MjData(self.model)
         self.robot.bind(self.model)
         self.grip = GripperHandles.from_model(self.model)
         self.drive = FingerDrive(self.model, self.grip, trial_cfg.gripper)
-        self.obj_geoms = set(int(g) for g in object_geom_ids(self.model))
         self.table_geom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "table")
         ng = self.model.ngeom
-        is_obj = np.zeros(ng, bool)
-        is_obj[list(self.obj_geoms)] = True
         self._is_robot = np.zeros(ng, bool)
         self._is_robot[self.grip.robot_geoms] = True
         is_arm = self._is_robot.copy()  # robot geoms that are not the gripper's
@@ -71,18 +66,23 @@ class TrialState:
         bits[self.grip.finger_geoms[0]] |= 1
         bits[self.grip.finger_geoms[1]] |= 2
         bits[self.table_geom] |= 4
-        self._is_obj_list = is_obj.tolist()  # per-step loops index lists (faster than arrays)
         self._is_robot_list = self._is_robot.tolist()
         self._contact_bits_list = bits.tolist()
-        self.obj_adr = object_qpos_adr(self.model)
-        self.obj_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "object")
-        self._hull_points = np.concatenate(obj.hulls)
         # The same scene without the robot: what the object does on its own, so that a
         # collision is judged on what the robot did.
-        self._alone_model = alone_model if alone_model is not None else build_scene_model(obj, scene_cfg)[1]
+        self._alone_model = alone_model if alone_model is not None else self._build_alone_model()
         self._alone = mujoco.MjData(self._alone_model)
-        self._alone_body = mujoco.mj_name2id(self._alone_model, mujoco.mjtObj.mjOBJ_BODY, "object")
-        self._alone_adr = object_qpos_adr(self._alone_model)
+        # Each object's body, geoms, free joint and hull points, here and in the robot-free copy.
+        self.object_bodies = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, b) for b in self._body_names()]
+        self.object_geoms = [np.flatnonzero(self.model.geom_bodyid == b) for b in self.object_bodies]
+        self.object_adrs = [int(self.model.jnt_qposadr[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT,
+                                                                          f"{b}_free")]) for b in self._body_names()]
+        self.object_hulls = [np.concatenate(o.hulls) for o in self._objects()]
+        self._alone_bodies = [mujoco.mj_name2id(self._alone_model, mujoco.mjtObj.mjOBJ_BODY, b)
+                              for b in self._body_names()]
+        self._alone_adrs = [int(self._alone_model.jnt_qposadr[mujoco.mj_name2id(
+            self._alone_model, mujoco.mjtObj.mjOBJ_JOINT, f"{b}_free")]) for b in self._body_names()]
+        self.focus([0])
         self.target = np.zeros(0)
         self.scene: Scene | None = None
         self.sim_time = 0.0
@@ -92,6 +92,41 @@ class TrialState:
         self._on_phase: Callable[[str], None] | None = None
         # Called after every physics step with the env (a video recorder); None: nothing.
         self.on_step: Callable[["TrialState"], None] | None = None
+
+    # --- which objects the trial's checks look at (one, unless the scene holds several) -----
+    def _world_spec(self) -> mujoco.MjSpec:
+        """The table, camera and object(s) that the robot is added to."""
+        return scene_spec(self.obj, self.scene_cfg)
+
+    def _model_inputs(self) -> list:
+        return ["trial", object_hash(self.obj), self.obj.spec.id, asdict(self.scene_cfg), asdict(self.cfg)]
+
+    def _build_alone_model(self) -> mujoco.MjModel:
+        return build_scene_model(self.obj, self.scene_cfg)[1]
+
+    def _body_names(self) -> list[str]:
+        return [OBJECT_BODY]
+
+    def _objects(self) -> list[SimObject]:
+        return [self.obj]
+
+    def focus(self, objects: list[int], primary: int | None = None) -> None:
+        """Judge the trial on these objects (indices into object_bodies): contacts() and the
+        penetration of the robot count them as "the object"; the primary one (default: the
+        first) is the one whose pose, lift and drop are followed."""
+        primary = objects[0] if primary is None else primary
+        self.focused = list(objects)
+        self.primary = primary
+        self.obj_geoms = set(int(g) for i in objects for g in self.object_geoms[i])
+        is_obj = np.zeros(self.model.ngeom, bool)
+        is_obj[list(self.obj_geoms)] = True
+        self._is_obj_list = is_obj.tolist()  # per-step loops index lists (faster than arrays)
+        self.obj_adr = self.object_adrs[primary]
+        self.obj_body = self.object_bodies[primary]
+        self._hull_points = self.object_hulls[primary]
+        self._alone_body = self._alone_bodies[primary]
+        self._alone_adr = self._alone_adrs[primary]
+
 
     # --- state -------------------------------------------------------------------------
     def reset(self, scene: Scene) -> None:

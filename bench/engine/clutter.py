@@ -1,0 +1,413 @@
+"""The clutter protocol (`bench run --scene pile|packed`): scenes of several objects, cleared
+attempt by attempt with the arm in the loop.
+
+Per scene (a unit of bench.execution: one scene's attempts run in one worker, in order):
+1. Draw the objects (bench.sim.clutter.draw_objects) and settle the scene (cached).
+2. Round by round: observe (the robot parked, every present object in the mask; instance ids
+   only in `meta`), plan, and execute the best reachable grasp with the full trial (approach,
+   close, lift, move, drop: bench.sim.trial.clutter).
+3. After the trial, every object is read where the trial left it: objects that the lift raised
+   by `min_lift` and that rest within the drop radius of a drop point were carried off
+   (`objects_cleared`); objects off the table, out of the camera's view or pushed into a drop
+   zone without being carried were knocked off (`knocked_off`); both leave the scene. The rest
+   settle in the robot-free model (the scene's rest test; no reset of the others) and that is
+   the next round's scene. `pushed_m` is how far each object left on the table moved.
+4. Stop when the table is clear, when the policy returns no grasp, after
+   `max_consecutive_failures` (2: VGN's rule) attempts in a row that cleared nothing, or at
+   the cap of attempts. The cap is 3N + 2 for N objects: under the two-in-a-row rule a scene
+   can take at most two failed attempts before each clearing attempt and two at the end, so
+   the cap never ends a scene that the rule would continue; it only stops a harness fault.
+
+Scoring of an attempt: `success` when exactly one object was carried to the drop zone and the
+trial succeeded on it; two or more objects carried off at once is a `double_pick` (not a
+success; its objects are cleared all the same, and the summary counts double picks).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from bench.errors import BenchError
+from bench.execution import RunFolder, Task, UnitResult, execute, progress_bar
+from bench.execution.executor import ExecConfig
+from bench.graded_stats import bootstrap_interval
+from bench.objects.asset import build_object
+from bench.objects.sets import ObjectSpec
+from bench.policy import call_policy, load_policy
+from bench.provenance import package_versions
+from bench.results.runs import OBSERVATIONS_DIR, PER_OBJECT_MD, format_rate
+from bench.sim.clutter import (
+    BodyHandles,
+    ClutterConfig,
+    ClutterScene,
+    build_clutter_model,
+    check_fits,
+    clutter_seed,
+    draw_objects,
+    geoms_of_objects,
+    place_objects,
+    settled_clutter_scene,
+)
+from bench.sim.scene import UnsettledScene, in_view, settle_bodies
+from bench.sim.trial.clutter import ClutterTrialEnv
+from bench.sim.trial.config import TrialResult, choose_drop_point
+from bench.stats import wilson_interval
+
+if TYPE_CHECKING:
+    from bench.commands.run import RunConfig
+
+SCENES_FILE = "scenes.jsonl"  # one line per scene, its attempts inside
+ATTEMPTS_FILE = "attempts.jsonl"  # one line per attempt (written at the end, from scenes.jsonl)
+MAX_CONSECUTIVE_FAILURES = 2  # VGN's clutter-removal rule
+CLUTTER_REASONS = ("double_pick",)  # an attempt's reasons beyond the single-object trial's
+
+
+def attempt_cap(n_objects: int) -> int:
+    """The most attempts a scene gets (module docstring: never binding under the 2-in-a-row rule)."""
+    return 3 * n_objects + MAX_CONSECUTIVE_FAILURES
+
+
+@dataclass
+class SceneUnit:
+    """What a worker needs for one scene: its index, seed and drawn objects."""
+    index: int
+    seed: int
+    specs: list[ObjectSpec] = field(default_factory=list)
+
+
+def clutter_pool(specs: list[ObjectSpec], clutter: ClutterConfig) -> tuple[list[ObjectSpec], dict[str, str]]:
+    """The objects a clutter scene may draw, and those left out with why: an object longer than
+    the workspace, or one that cannot be simulated at all (built here, from the caches)."""
+    pool, left_out = [], {}
+    for spec in specs:
+        try:
+            obj = build_object(spec)
+            check_fits([obj], clutter)
+        except BenchError as exc:
+            left_out[spec.id] = str(getattr(exc, "problem", exc))
+            continue
+        pool.append(spec)
+    return pool, left_out
+
+
+def scene_units(cfg: RunConfig, specs: list[ObjectSpec]) -> list[SceneUnit]:
+    by_id = {s.id: s for s in specs}
+    n = cfg.clutter.objects_per_scene
+    return [SceneUnit(i, clutter_seed(cfg.seed, i), [by_id[o] for o in draw_objects(list(by_id), n, cfg.seed, i)])
+            for i in range(cfg.scenes)]
+
+
+def evaluate_attempt(env: ClutterTrialEnv, scene: ClutterScene, before: list[np.ndarray],
+                     cfg: RunConfig) -> dict:
+    """Where every present object ended (module docstring, 3): cleared, knocked off, lifted."""
+    tc, half = cfg.trial, cfg.scene.table_half_size
+    lifted = [i for i, h in enumerate(env.lift_heights) if h >= tc.min_lift and scene.present[i]]
+    cleared, knocked = [], []
+    for i in scene.remaining():
+        p = env.data.xipos[env.object_bodies[i]]
+        near_drop = min(float(np.hypot(p[0] - d[0], p[1] - d[1])) for d in tc.drop_points)
+        on_table = p[2] > -0.01 and abs(p[0]) < half[0] and abs(p[1]) < half[1]
+        if on_table and near_drop <= tc.drop_radius and i in lifted:
+            cleared.append(i)  # carried there: lifted with the grasp and put down in the drop zone
+        elif not on_table or not in_view(p, cfg.scene) or near_drop <= tc.drop_radius:
+            knocked.append(i)  # off the table, out of view, or pushed into a drop zone
+    return {"cleared": cleared, "knocked": knocked, "lifted": lifted}
+
+
+def next_scene(env: ClutterTrialEnv, scene: ClutterScene, gone: list[int], model: mujoco.MjModel) -> ClutterScene:
+    """The objects left on the table where the trial left them, settled without the robot."""
+    present = [p and i not in gone for i, p in enumerate(scene.present)]
+    pos = [env.data.qpos[a:a + 3].copy() for a in env.object_adrs]
+    quat = [env.data.qpos[a + 3:a + 7] / np.linalg.norm(env.data.qpos[a + 3:a + 7]) for a in env.object_adrs]
+    after = ClutterScene(scene.objs, scene.seed, pos, quat, present, True, 0.0, scene.attempts, scene.config,
+                         scene.clutter)
+    handles = BodyHandles.of(model, len(scene.objs))
+    data = mujoco.MjData(model)
+    place_objects(model, data, after, handles, geoms_of_objects(model, handles))
+    left = after.remaining()
+    if left:
+        settled, t = settle_bodies(model, data, scene.config, [handles.bodies[i] for i in left],
+                                   [np.concatenate(scene.objs[i].hulls) for i in left],
+                                   [handles.dofs[i] for i in left])
+        if not settled:
+            raise UnsettledScene(f"the objects left after an attempt did not come to rest in "
+                                 f"{scene.config.settle_time_cap:g} s")
+        after.settle_time = t
+    after.positions = [data.qpos[a:a + 3].copy() if present[i] else pos[i] for i, a in enumerate(handles.qpos)]
+    after.quats = [data.qpos[a + 3:a + 7] / np.linalg.norm(data.qpos[a + 3:a + 7]) if present[i] else quat[i]
+                   for i, a in enumerate(handles.qpos)]
+    return after
+
+
+def run_scene(cfg: RunConfig, unit: SceneUnit, policy, out: Path | None = None) -> tuple[dict, dict]:
+    """Every attempt of one scene: (its record, its timings)."""
+    t0 = time.perf_counter()
+    objs = [build_object(s) for s in unit.specs]
+    check_fits(objs, cfg.clutter)
+    _, model = build_clutter_model(objs, cfg.scene)
+    walled = build_clutter_model(objs, cfg.scene, cfg.clutter)[1] if cfg.clutter.kind == "pile" else None
+    ids = [o.spec.id for o in objs]
+    base = {"scene": unit.index, "scene_seed": unit.seed, "objects": ids, "policy": cfg.policy, "robot": cfg.robot}
+    try:
+        scene = settled_clutter_scene(objs, unit.seed, cfg.scene, cfg.clutter, model, walled)
+    except UnsettledScene as exc:
+        return {**base, "skipped": "unsettled", "detail": str(exc)}, {}
+    t_settle = time.perf_counter() - t0
+    env = ClutterTrialEnv(objs, cfg.scene, cfg.trial, alone_model=model)
+    record, timings = play_scene(cfg, env, scene, model, policy, unit.index, out)
+    timings["settle"] = round(t_settle, 5)
+    return {**base, **record}, timings
+
+
+def play_scene(cfg: RunConfig, env: ClutterTrialEnv, scene: ClutterScene, model: mujoco.MjModel, policy,
+               index: int, out: Path | None = None) -> tuple[dict, dict]:
+    """The attempts on one settled scene, round by round until a stop rule (module docstring);
+    `model`: the scene's robot-free model, where what is left settles between attempts."""
+    ids = scene.ids
+    unit = SceneUnit(index, scene.seed)
+    record = {"scene_settled": True, "drop_attempts": scene.attempts, "initial_poses": scene.poses(), "attempts": []}
+    fails, stop, timings = 0, "attempt_cap", {"attempts": []}
+    privileged = bool(getattr(policy, "privileged", False))
+    for k in range(attempt_cap(len(ids))):
+        if not scene.remaining():
+            stop = "cleared"
+            break
+        ta = time.perf_counter()
+        env.reset(scene)
+        obs = env.observe()
+        if out is not None:
+            from bench.commands.run import save_observation
+
+            save_observation(obs, out / OBSERVATIONS_DIR, f"scene_{unit.index:04d}_{k}")
+        before = [p.copy() for p in scene.positions]  # body origins, as next_scene's
+        seed = clutter_seed(unit.seed, k)
+        plan = call_policy(policy, obs.for_policy(cfg.allow_mask, privileged=privileged), seed, cfg.plan_time_limit_s)
+        if plan.error:
+            result = TrialResult(False, "policy_error", detail=plan.error)
+        else:
+            result = env.execute(plan.grasps, obs)
+        fate = evaluate_attempt(env, scene, before, cfg) if result.reason not in ("policy_error", "no_grasp",
+                                                                                   "unreachable") else \
+            {"cleared": [], "knocked": [], "lifted": []}
+        cleared, knocked = fate["cleared"], fate["knocked"]
+        if len(cleared) >= 2:
+            success, reason = False, "double_pick"
+        elif result.success and len(cleared) == 1:
+            success, reason = True, None
+        else:
+            success, reason = False, result.reason or "missed_drop"
+        try:
+            after = next_scene(env, scene, cleared + knocked, model) if result.reason not in (
+                "policy_error", "no_grasp", "unreachable") else scene
+        except UnsettledScene as exc:
+            after, stop = None, "unsettled"
+            result.detail = f"{result.detail}; {exc}".strip("; ")
+        left = after.remaining() if after is not None else []
+        pushed = {ids[i]: round(float(np.linalg.norm(after.positions[i] - before[i])), 4) for i in left} \
+            if after is not None else {}
+        res = result.to_dict()
+        attempt_timings = res.pop("timings", {})
+        record["attempts"].append({
+            "attempt": k, "seed": seed, "success": success, "reason": reason, "detail": res["detail"],
+            "executed_index": res["executed_index"], "image_grasp": res["image_grasp"], "world_grasp": res["world_grasp"],
+            "trial_reason": result.reason, "touched_first": ids[env.first_touch] if env.first_touch is not None else None,
+            "target": ids[env.primary] if res["world_grasp"] is not None else None,
+            "objects_lifted": [ids[i] for i in fate["lifted"]], "objects_cleared": [ids[i] for i in cleared],
+            "knocked_off": [ids[i] for i in knocked], "pushed_m": pushed,
+            "max_push_m": max(pushed.values(), default=0.0), "objects_left": len(left),
+            "max_penetration_m": res["max_penetration_m"], "object_rise_m": res["object_rise_m"],
+            "lost_at": res["lost_at"], "opening_clipped": res["opening_clipped"],
+        })
+        timings["attempts"].append({"plan": round(plan.seconds, 5), "total": round(time.perf_counter() - ta, 5),
+                                    **attempt_timings})
+        if after is None:
+            break
+        scene = after
+        fails = 0 if cleared else fails + 1
+        if result.reason == "no_grasp":
+            stop = "no_grasp"
+            break
+        if fails >= MAX_CONSECUTIVE_FAILURES:
+            stop = "consecutive_failures"
+            break
+    else:
+        if not scene.remaining():
+            stop = "cleared"
+    record["stop"] = stop
+    record["cleared"] = sum(len(a["objects_cleared"]) for a in record["attempts"])
+    record["knocked_off"] = sum(len(a["knocked_off"]) for a in record["attempts"])
+    record["privileged"] = privileged
+    return record, timings
+
+
+def scene_key(record: dict) -> tuple[str, int]:
+    return "scene", int(record["scene"])
+
+
+class ClutterJob:
+    """bench run's clutter work for bench.execution: a task per scene, one unit each."""
+
+    def __init__(self, cfg: RunConfig, out: Path, save_observations: bool = True) -> None:
+        self.cfg, self.out, self.save_observations = cfg, out, save_observations
+
+    @property
+    def name(self) -> str:
+        return f"{self.cfg.policy} on {self.cfg.objects} {self.cfg.clutter.kind}"
+
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if not k.startswith("_")}
+
+    def setup(self) -> None:
+        from bench.commands.run import single_thread_torch
+
+        self._policy = load_policy(self.cfg.policy, self.cfg.policy_options)
+        single_thread_torch()
+
+    def open(self, task: Task) -> SceneUnit:
+        return task.payload
+
+    def run(self, ctx: SceneUnit, task: Task, unit: int) -> UnitResult:
+        try:
+            record, timings = run_scene(self.cfg, ctx, self._policy, self.out if self.save_observations else None)
+        except BenchError as exc:
+            return UnitResult({"scene": ctx.index, "scene_seed": ctx.seed, "objects": [s.id for s in ctx.specs],
+                               "skipped": "rejected", "detail": str(getattr(exc, "problem", exc))},
+                              messages=[f"scene {ctx.index}: {exc}"])
+        return UnitResult(record, {"timings": timings, "worker_pid": os.getpid()})
+
+    def crashed(self, task: Task, unit: int, detail: str) -> UnitResult:
+        ctx: SceneUnit = task.payload
+        return UnitResult({"scene": ctx.index, "scene_seed": ctx.seed, "objects": [s.id for s in ctx.specs],
+                           "policy": self.cfg.policy, "robot": self.cfg.robot, "success": False,
+                           "reason": "crashed", "detail": detail, "attempts": []})
+
+
+def flatten_attempts(scenes: list[dict]) -> list[dict]:
+    """attempts.jsonl: one record per attempt, each with its scene's index, seed and objects."""
+    return [{"scene": s["scene"], "scene_seed": s["scene_seed"], "objects": s["objects"], **a}
+            for s in scenes if "attempts" in s for a in s["attempts"]]
+
+
+def summarize_clutter(scenes: list[dict], header: dict) -> dict:
+    """Grasp success rate, declutter rate and attempts per cleared object, with 95% intervals
+    (Wilson for the attempt rate; a bootstrap over scenes for the per-scene rates, since the
+    objects of one scene are not independent); per object and per scene."""
+    done = [s for s in scenes if "attempts" in s and s.get("reason") != "crashed"]
+    crashed = [s for s in scenes if s.get("reason") == "crashed"]
+    attempts = [a for s in done for a in s["attempts"]]
+    succ = sum(a["success"] for a in attempts)
+    n_obj = sum(len(s["objects"]) for s in done)
+    cleared = sum(s["cleared"] for s in done)
+    per_scene = [s["cleared"] / len(s["objects"]) for s in done]
+    first = [s["attempts"][0]["success"] for s in done if s["attempts"]]
+    reasons: dict[str, int] = {}
+    for a in attempts:
+        if not a["success"]:
+            reasons[a["reason"]] = reasons.get(a["reason"], 0) + 1
+    per_object: dict[str, dict] = {}
+    for s in done:
+        for o in s["objects"]:
+            row = per_object.setdefault(o, {"scenes": 0, "cleared": 0, "targeted": 0, "target_successes": 0})
+            row["scenes"] += 1
+        for a in s["attempts"]:
+            for o in a["objects_cleared"]:
+                per_object[o]["cleared"] += 1
+            if a["target"] is not None:
+                per_object[a["target"]]["targeted"] += 1
+                per_object[a["target"]]["target_successes"] += int(a["success"])
+    return {
+        **header,
+        "scenes": len(done), "crashed": len(crashed), "attempts": len(attempts), "successes": succ,
+        "success_rate": succ / len(attempts) if attempts else 0.0,
+        "success_ci95": list(wilson_interval(succ, len(attempts))) if attempts else [0.0, 1.0],
+        "objects": n_obj, "cleared": cleared, "declutter_rate": cleared / n_obj if n_obj else 0.0,
+        "declutter_ci95": list(bootstrap_interval(per_scene)),
+        "attempts_per_cleared_object": len(attempts) / cleared if cleared else None,
+        "first_attempt_successes": sum(first), "first_attempt_rate": sum(first) / len(first) if first else 0.0,
+        "first_attempt_ci95": list(wilson_interval(sum(first), len(first))) if first else [0.0, 1.0],
+        "double_picks": sum(a["reason"] == "double_pick" for a in attempts),
+        "knocked_off": sum(len(a["knocked_off"]) for a in attempts),
+        "failure_reasons": dict(sorted(reasons.items())),
+        "stops": {k: sum(s["stop"] == k for s in done) for k in sorted({s["stop"] for s in done})},
+        "per_object": dict(sorted(per_object.items())),
+        "per_scene": [{"scene": s["scene"], "objects": len(s["objects"]), "cleared": s["cleared"],
+                       "attempts": len(s["attempts"]), "stop": s["stop"]} for s in done],
+    }
+
+
+def clutter_table(summary: dict) -> str:
+    """per_object.md of a clutter run: the run's rates, then one row per object."""
+    s = summary
+    lines = [f"# {s['policy']} on {s['objects_set']} ({s['scene_kind']}, {s['objects_per_scene']} objects, "
+             f"{s['robot']}{', privileged' if s.get('privileged') else ''})", "",
+             f"- grasp success: {format_rate(s['successes'], s['attempts'], s['success_ci95'])} of attempts",
+             f"- declutter: {s['cleared']}/{s['objects']} objects ({100 * s['declutter_rate']:.1f}%, 95% CI "
+             f"{100 * s['declutter_ci95'][0]:.1f}-{100 * s['declutter_ci95'][1]:.1f}%) over {s['scenes']} scenes",
+             f"- first attempt: {format_rate(s['first_attempt_successes'], s['scenes'], s['first_attempt_ci95'])}",
+             "- attempts per cleared object: "
+             + (f"{s['attempts_per_cleared_object']:.2f}" if s['attempts_per_cleared_object'] else "-"),
+             f"- double picks: {s['double_picks']}, knocked off the table: {s['knocked_off']}",
+             f"- failures: {', '.join(f'{k} {v}' for k, v in s['failure_reasons'].items()) or 'none'}", "",
+             "| object | scenes | cleared | aimed at | aimed and succeeded |", "|---|---|---|---|---|"]
+    for o, row in s["per_object"].items():
+        lines.append(f"| {o} | {row['scenes']} | {row['cleared']} | {row['targeted']} | {row['target_successes']} |")
+    return "\n".join(lines) + "\n"
+
+
+def run_clutter(cfg: RunConfig, specs: list[ObjectSpec], out: Path, config_doc: dict, identity,
+                show_progress: bool = True, save_observations: bool = True,
+                execution: ExecConfig | None = None) -> dict:
+    """Run (or resume) a clutter benchmark into `out`; returns the summary."""
+    execution = execution or ExecConfig()
+    if cfg.scenes < 1:
+        raise BenchError(f"--scenes {cfg.scenes}: give at least 1")
+    if cfg.graded is not None or cfg.trial.replan_hz > 0 or cfg.trial.nudge != "none":
+        raise BenchError("--repeats, --friction-grade, --replan-hz and --nudge apply to single-object scenes only "
+                         "(--scene single)")
+    pool, left_out = clutter_pool(specs, cfg.clutter)
+    if left_out:
+        print(f"left out of the clutter scenes ({len(left_out)} of {len(specs)} objects, listed in summary.json): "
+              + "; ".join(left_out.values()), file=sys.stderr)
+    units = scene_units(cfg, pool)
+    policy = load_policy(cfg.policy, cfg.policy_options)
+    folder = RunFolder(out, config_doc, identity, records=SCENES_FILE, extras="timings.jsonl")
+    finished = folder.open()
+    job = ClutterJob(cfg, out, save_observations)
+    tasks = [Task(f"scene-{u.index}", u, (u.index,)) for u in units if ("scene", u.index) not in finished]
+    order = [("scene", u.index) for u in units]
+    bar = progress_bar(len(order), len(order) - len(tasks), job.name, "scene", show_progress)
+    t0 = time.perf_counter()
+    try:
+        stats = execute(job, tasks, execution, lambda task, unit, res: folder.append(res.record, res.extra), bar)
+    finally:
+        folder.close()
+        bar.close()
+    rows = folder.finalize(order)
+    (out / ATTEMPTS_FILE).write_text("".join(json.dumps(a) + "\n" for a in flatten_attempts(rows)))
+    skipped = [{k: r[k] for k in ("scene", "scene_seed", "objects", "detail")} for r in rows if "skipped" in r]
+    header = {"metric_name": "Clutter removal", "policy": cfg.policy, "policy_options": cfg.policy_options,
+              "objects_set": cfg.objects, "scene_kind": cfg.clutter.kind,
+              "objects_per_scene": cfg.clutter.objects_per_scene, "robot": cfg.robot, "seed": cfg.seed,
+              "allow_mask": cfg.allow_mask, "privileged": bool(getattr(policy, "privileged", False)),
+              "config": config_doc, "versions": package_versions(), **folder.provenance(),
+              "skipped_scenes": skipped, "left_out_objects": left_out}
+    summary = summarize_clutter([r for r in rows if "skipped" not in r], header)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out / PER_OBJECT_MD).write_text(clutter_table(summary))
+    (out / "timings.json").write_text(json.dumps({"this_run": {"wall_s": round(time.perf_counter() - t0, 2),
+                                                               "scenes_run": stats.units,
+                                                               "execution": execution.describe()}}, indent=2) + "\n")
+    return summary
+
+
+def config_doc_of(cfg: RunConfig) -> dict:
+    return json.loads(json.dumps(asdict(cfg)))
