@@ -135,12 +135,17 @@ def test_a_scripted_double_pick_is_recorded_as_one(shapes):
     assert record["stop"] == "cleared" and record["cleared"] == 2
 
 
-def test_clutter_run_through_the_cli_writes_scenes_attempts_and_summary(tmp_path):
-    out = tmp_path / "run"
-    cmd = [*_bench(), "run", "--policy", "centroid", "--objects", "shapes", "--scene", "packed",
+def _clutter_cli_run(out: Path, policy: str) -> subprocess.CompletedProcess:
+    cmd = [*_bench(), "run", "--policy", policy, "--objects", "shapes", "--scene", "packed",
            "--objects-per-scene", "2", "--scenes", "2", "--workers", "0", "--out", str(out)]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
+    return done
+
+
+def test_clutter_run_through_the_cli_writes_scenes_attempts_and_summary(tmp_path):
+    out = tmp_path / "run"
+    done = _clutter_cli_run(out, "centroid")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["metric_name"] == "Clutter removal" and summary["scene_kind"] == "packed"
     assert summary["scenes"] + len(summary["skipped_scenes"]) == 2
@@ -194,3 +199,19 @@ def test_centroid_plans_one_grasp_per_mask_part_highest_first():
     assert 10 <= grasps[1].x <= 30
     one = Observation(obs.rgb, depth, mask & (np.arange(120)[:, None] < 50), K, np.eye(4))
     assert len(MaskCentroid().plan(one)) == 1
+
+
+def test_compare_pairs_clutter_runs_and_refuses_a_single_object_run(tmp_path):
+    _clutter_cli_run(tmp_path / "centroid", "centroid")
+    _clutter_cli_run(tmp_path / "random", "random")
+    done = subprocess.run([*_bench(), "compare", str(tmp_path / "centroid"), str(tmp_path / "random")],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "first attempt" in done.stdout and "McNemar" in done.stdout and "sign-flip" in done.stdout
+    single = Path(__file__).resolve().parents[1] / "results" / "baselines" / "centroid_ycb_ur5"
+    mixed = subprocess.run([*_bench(), "compare", str(tmp_path / "centroid"), str(single)],
+                           capture_output=True, text=True, timeout=300)
+    assert mixed.returncode != 0 and "cannot be paired" in mixed.stderr and "Traceback" not in mixed.stderr
+    gated = subprocess.run([*_bench(), "gate", str(tmp_path / "centroid"), "--baseline", str(single)],
+                           capture_output=True, text=True, timeout=300)
+    assert gated.returncode != 0 and "clutter run" in gated.stderr and "Traceback" not in gated.stderr

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from bench.errors import BenchError
 from bench.graded_stats import sign_flip_test
+from bench.results.clutter import compare_clutter, format_clutter_compare, refuse_mixed
 from bench.results.runs import TRIALS_FILE, format_rate, is_crashed, open_run
 from bench.stats import mcnemar_exact, wilson_interval
 
@@ -127,6 +128,8 @@ def compare_runs(run_a: Path, run_b: Path, allow_partial: bool = False, allow_cr
     then left out of both, and the counts are recorded in "crashed").
     """
     run_a, run_b = Path(run_a), Path(run_b)
+    if refuse_mixed(run_a, run_b):
+        return compare_clutter(run_a, run_b, allow_partial, allow_crashed)
     succ_a, obj_a, sum_a, crashed_a, prob_a = _load_run(run_a, allow_crashed)
     succ_b, obj_b, sum_b, crashed_b, prob_b = _load_run(run_b, allow_crashed)
     for succ in (succ_a, succ_b):  # a scene with no outcome in one run pairs with nothing
@@ -176,6 +179,8 @@ def compare_runs(run_a: Path, run_b: Path, allow_partial: bool = False, allow_cr
 def format_compare(result: dict) -> str:
     """Markdown: the paired 2x2 table, both rates with 95% intervals, the McNemar verdict,
     and the objects on which A and B differ."""
+    if result.get("kind") == "clutter":
+        return format_clutter_compare(result)
     a, b, t, n = result["a"], result["b"], result["table"], result["n"]
     lines = [f"# A = `{a['name']}` vs B = `{b['name']}`: {n} paired trials", ""]
     um = result.get("unmatched", {})

@@ -26,6 +26,7 @@ from scipy.stats import binom, fisher_exact
 
 from bench.errors import BenchError
 from bench.graded_stats import sign_flip_test
+from bench.results.clutter import is_clutter_run
 from bench.results.compare import Key, outcomes_by_scene, probabilities_by_scene, without_crashed
 from bench.results.runs import CONFIG_FILE, format_rate, open_run, read_json, read_trials
 from bench.stats import wilson_interval
@@ -74,6 +75,9 @@ def read_outcomes(path: Path, allow_crashed: bool = False) -> Outcomes:
     """A run folder, a trials.jsonl, or a baseline file (BASELINE_FORMAT). A run with
     crashed units is refused unless `allow_crashed` (their scenes are then left out)."""
     path = Path(path)
+    if path.is_dir() and is_clutter_run(path):
+        raise BenchError(f"{path}: a clutter run; bench gate does not gate clutter runs yet (compare two with "
+                         "`bench compare`)")
     if path.is_dir():
         run = open_run(path)
         return _outcomes_from_rows(run.trials, str(path), run.config, allow_crashed)
