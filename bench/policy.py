@@ -104,6 +104,8 @@ def call_policy_batch(policy: Any, observations: Sequence[Observation], seeds: S
 POLICIES: dict[str, str | tuple[str, dict[str, str]]] = {
     "random": "policies.baselines:RandomAntipodal",
     "centroid": "policies.baselines:MaskCentroid",
+    # Clutter: one centroid grasp per connected part of the mask, the highest part first.
+    "centroid-parts": ("policies.baselines:MaskCentroid", {"parts": "true"}),
     # DD-Net as shipped: orientation matching and the fallback, without the paper's centre
     # matching, which lost on the validation objects (README, DD-Net: 346 against 328 of 440
     # scenes, 25:7; `--policy-opt centre_matching=true` puts it back), and with the fingertip

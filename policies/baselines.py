@@ -49,13 +49,18 @@ def mask_parts(mask: np.ndarray, depth: np.ndarray) -> list[np.ndarray]:
 
 
 class MaskCentroid:
-    """Grasp through the mask centroid across its minor axis, opening from the mask. A mask of
-    several parts (several objects apart on the table) gets one such grasp per part, the
-    highest part first (mask_parts); a mask of one part, as a single object's, is planned as one."""
+    """Grasp through the mask centroid across its minor axis, opening from the mask. With
+    `parts` (the registered `centroid-parts`), a mask of several parts (several objects apart on
+    the table) gets one such grasp per part, the highest part first (mask_parts). Off by default:
+    10 of the 387 single-object YCB masks have two parts (the Windex bottle's head, the skillet
+    lid's knob), and the shipped `centroid` plans them as it always did."""
+
+    def __init__(self, parts: bool = False) -> None:
+        self.parts = parts
 
     def plan(self, obs: PolicyInput) -> list[Rectangle]:
         mask = object_mask(obs)
-        parts = mask_parts(mask, obs.depth)
+        parts = mask_parts(mask, obs.depth) if self.parts else []
         if len(parts) <= 1:
             return self._plan_part(mask, obs)
         return [g for part in parts for g in self._plan_part(part, obs)]

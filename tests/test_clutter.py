@@ -43,7 +43,7 @@ class TopInstance:
         present = [k for k in np.unique(ids) if k >= 0]
         top = min(present, key=lambda k: float(np.median(obs.depth[ids == k])))
         only = Observation(obs.rgb, obs.depth, ids == top, obs.K, obs.cam_pose, obs.geometry)
-        return MaskCentroid().plan(only)
+        return MaskCentroid(parts=True).plan(only)
 
 
 class Scripted:
@@ -193,12 +193,13 @@ def test_centroid_plans_one_grasp_per_mask_part_highest_first():
     depth[70:100, 60:80] = 0.6
     K = np.array([[300.0, 0, 59.5], [0, 300.0, 59.5], [0, 0, 1]])
     obs = Observation(np.zeros((120, 120, 3), np.uint8), depth, mask, K, np.eye(4))
-    grasps = MaskCentroid().plan(obs)
+    grasps = MaskCentroid(parts=True).plan(obs)
+    assert len(MaskCentroid().plan(obs)) == 1  # the shipped centroid: the whole mask, as before
     assert len(grasps) == 2
     assert 60 <= grasps[0].x <= 80 and 70 <= grasps[0].y <= 100
     assert 10 <= grasps[1].x <= 30
     one = Observation(obs.rgb, depth, mask & (np.arange(120)[:, None] < 50), K, np.eye(4))
-    assert len(MaskCentroid().plan(one)) == 1
+    assert len(MaskCentroid(parts=True).plan(one)) == 1
 
 
 def test_compare_pairs_clutter_runs_and_refuses_a_single_object_run(tmp_path):
