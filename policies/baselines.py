@@ -55,6 +55,8 @@ class MaskCentroid:
     10 of the 387 single-object YCB masks have two parts (the Windex bottle's head, the skillet
     lid's knob), and the shipped `centroid` plans them as it always did."""
 
+    parts = False  # a class default too: a subclass that never calls __init__ plans as before
+
     def __init__(self, parts: bool = False) -> None:
         self.parts = parts
 

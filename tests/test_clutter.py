@@ -215,4 +215,11 @@ def test_compare_pairs_clutter_runs_and_refuses_a_single_object_run(tmp_path):
     assert mixed.returncode != 0 and "cannot be paired" in mixed.stderr and "Traceback" not in mixed.stderr
     gated = subprocess.run([*_bench(), "gate", str(tmp_path / "centroid"), "--baseline", str(single)],
                            capture_output=True, text=True, timeout=300)
-    assert gated.returncode != 0 and "clutter run" in gated.stderr and "Traceback" not in gated.stderr
+    assert gated.returncode != 0 and "cannot be paired" in gated.stderr and "Traceback" not in gated.stderr
+    base = tmp_path / "centroid_clutter.json"
+    wrote = subprocess.run([*_bench(), "gate", "--write-baseline", str(base), str(tmp_path / "centroid")],
+                           capture_output=True, text=True, timeout=300)
+    assert wrote.returncode == 0, wrote.stderr
+    same = subprocess.run([*_bench(), "gate", str(tmp_path / "centroid"), "--baseline", str(base)],
+                          capture_output=True, text=True, timeout=300)
+    assert same.returncode == 0 and "PASS" in same.stdout and "declutter rate" in same.stdout, same.stdout + same.stderr

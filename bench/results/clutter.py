@@ -43,6 +43,23 @@ def read_scenes(folder: Path, allow_crashed: bool = False) -> dict[tuple, dict]:
     return {(r["scene"], r["scene_seed"], tuple(r["objects"])): r for r in rows if not is_crashed(r)}
 
 
+def gate_rows(folder: Path) -> list[dict]:
+    """A clutter run as rows that bench gate pairs like trials: one per scene, keyed
+    (object "scene", pose = the scene index, scene_seed), `success` its first attempt, and
+    `success_probability` its declutter rate, so that two runs of the same scenes are gated by
+    the one-sided sign-flip test on the per-scene declutter rate (bench.results.gate)."""
+    rows = []
+    for r in read_trials(Path(folder) / SCENES_FILE, keep_skipped=False):
+        if is_crashed(r):
+            rows.append({"object": "scene", "pose": r["scene"], "scene_seed": r["scene_seed"], "reason": "crashed",
+                         "success": False})
+            continue
+        rows.append({"object": "scene", "pose": r["scene"], "scene_seed": r["scene_seed"], "policy": r.get("policy"),
+                     "success": bool(r["attempts"] and r["attempts"][0]["success"]),
+                     "success_probability": r["cleared"] / len(r["objects"])})
+    return rows
+
+
 def compare_clutter(run_a: Path, run_b: Path, allow_partial: bool = False, allow_crashed: bool = False) -> dict:
     a, b = read_scenes(run_a, allow_crashed), read_scenes(run_b, allow_crashed)
     shared = sorted(a.keys() & b.keys())

@@ -26,7 +26,7 @@ from scipy.stats import binom, fisher_exact
 
 from bench.errors import BenchError
 from bench.graded_stats import sign_flip_test
-from bench.results.clutter import is_clutter_run
+from bench.results.clutter import gate_rows, is_clutter_run
 from bench.results.compare import Key, outcomes_by_scene, probabilities_by_scene, without_crashed
 from bench.results.runs import CONFIG_FILE, format_rate, open_run, read_json, read_trials
 from bench.stats import wilson_interval
@@ -36,7 +36,7 @@ DEFAULT_ALPHA = 0.01
 # Config parts that define what a trial is (robot, mask, scene physics and camera, every trial
 # setting); a gate across different values is refused, because a "drop" would then be the
 # harness's doing, not the policy's. Keys only one side has (a newer graspbench) are ignored.
-TRIAL_KEYS = ("robot", "allow_mask", "units", "scene", "trial")
+TRIAL_KEYS = ("robot", "allow_mask", "units", "scene", "trial", "clutter")
 # Two graded runs of the same scenes (both with success probabilities): the run fails when its
 # per-scene probabilities are significantly below the baseline's (bench.graded_stats).
 GRADED_TEST = "paired sign-flip on success probability, one-sided"
@@ -76,8 +76,7 @@ def read_outcomes(path: Path, allow_crashed: bool = False) -> Outcomes:
     crashed units is refused unless `allow_crashed` (their scenes are then left out)."""
     path = Path(path)
     if path.is_dir() and is_clutter_run(path):
-        raise BenchError(f"{path}: a clutter run; bench gate does not gate clutter runs yet (compare two with "
-                         "`bench compare`)")
+        return _outcomes_from_rows(gate_rows(path), str(path), read_json(path / CONFIG_FILE), allow_crashed)
     if path.is_dir():
         run = open_run(path)
         return _outcomes_from_rows(run.trials, str(path), run.config, allow_crashed)
@@ -146,6 +145,10 @@ def gate(run: Outcomes, base: Outcomes, alpha: float = DEFAULT_ALPHA) -> Verdict
     """Pass unless the run's success is significantly (one-sided, at alpha) below the baseline's."""
     if not 0.0 < alpha < 1.0:
         raise BenchError(f"alpha must be in (0, 1), got {alpha}")
+    if (run.config.get("clutter") is None) != (base.config.get("clutter") is None):
+        clutter, single = (run, base) if run.config.get("clutter") is not None else (base, run)
+        raise BenchError(f"{clutter.source} is a clutter run and {single.source} a single-object run: their scenes "
+                         "differ, so they cannot be paired")
     clash = _config_clash(run, base)
     if clash:
         diffs = ", ".join(f"{k}: {x!r} vs {y!r}" for k, x, y in clash)
@@ -182,7 +185,15 @@ def format_verdict(v: Verdict, run: Outcomes, base: Outcomes) -> str:
     word = "PASS" if v.passed else "FAIL"
     lines = [(f"{word}: `{run.policy}` {_rate(v.run_successes, v.run_trials)} vs baseline `{base.policy}` "
              f"{_rate(v.baseline_successes, v.baseline_trials)}")]
-    if v.test == GRADED_TEST:
+    if v.test == GRADED_TEST and run.config.get("clutter") is not None:
+        mean_run = sum(run.probability.values()) / len(run.probability)
+        mean_base = sum(base.probability.values()) / len(base.probability)
+        lines[0] = lines[0].replace("vs baseline", "first attempts vs baseline")
+        lines.append(f"  same {v.run_trials} clutter scenes: declutter rate {100 * mean_run:.1f}% vs {100 * mean_base:.1f}%; "
+                     f"{v.run_only} scenes higher in the run, {v.baseline_only} in the baseline; paired sign-flip on "
+                     f"the per-scene declutter rate, one-sided, p = {v.p_value:.3g} {'>=' if v.passed else '<'} "
+                     f"alpha {v.alpha:g}")
+    elif v.test == GRADED_TEST:
         mean_run = sum(run.probability.values()) / len(run.probability)
         mean_base = sum(base.probability.values()) / len(base.probability)
         lines.append(f"  same {v.run_trials} scenes, graded: success probability {100 * mean_run:.1f}% vs "
