@@ -83,8 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frames", default="", help="save a side view (PNG) after each phase into this folder")
     p = sub.add_parser("replay", help=_help("replay"))
     p.add_argument("run", metavar="RUN_DIR", help="a `bench run` folder")
-    p.add_argument("--object", required=True, help="the trial's object id")
-    p.add_argument("--pose", type=int, required=True, help="the trial's pose index")
+    p.add_argument("--object", default="", help="the trial's object id")
+    p.add_argument("--pose", type=int, default=None, help="the trial's pose index")
+    p.add_argument("--scene", type=int, default=None, help="a clutter run: the scene's index (with --attempt)")
+    p.add_argument("--attempt", type=int, default=None, help="a clutter run: the attempt's index in its scene")
     p.add_argument("--with-policy", action="store_true",
                    help="re-plan with the run's policy instead of executing the recorded grasp (always so for "
                         "closed-loop runs)")

@@ -157,6 +157,11 @@ def test_clutter_run_through_the_cli_writes_scenes_attempts_and_summary(tmp_path
     assert "left out of the clutter scenes" in done.stderr
     config = json.loads((out / "config.json").read_text())
     assert config["clutter"]["objects_per_scene"] == 2 and config["scenes"] == 2
+    # the last attempt of the first scene, replayed from the folder alone (the earlier ones bring it there)
+    last = max((a for a in attempts if a["scene"] == attempts[0]["scene"]), key=lambda a: a["attempt"])
+    replay = subprocess.run([*_bench(), "replay", str(out), "--scene", str(last["scene"]), "--attempt",
+                             str(last["attempt"])], capture_output=True, text=True, timeout=300)
+    assert replay.returncode == 0 and "field for field" in replay.stdout, replay.stdout + replay.stderr
 
 
 @pytest.mark.parametrize("args, message", [

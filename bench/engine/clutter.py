@@ -169,15 +169,16 @@ def run_scene(cfg: RunConfig, unit: SceneUnit, policy, out: Path | None = None) 
 
 
 def play_scene(cfg: RunConfig, env: ClutterTrialEnv, scene: ClutterScene, model: mujoco.MjModel, policy,
-               index: int, out: Path | None = None) -> tuple[dict, dict]:
+               index: int, out: Path | None = None, max_attempts: int | None = None) -> tuple[dict, dict]:
     """The attempts on one settled scene, round by round until a stop rule (module docstring);
-    `model`: the scene's robot-free model, where what is left settles between attempts."""
+    `model`: the scene's robot-free model, where what is left settles between attempts;
+    `max_attempts`: stop after this many (a replay)."""
     ids = scene.ids
     unit = SceneUnit(index, scene.seed)
     record = {"scene_settled": True, "drop_attempts": scene.attempts, "initial_poses": scene.poses(), "attempts": []}
     fails, stop, timings = 0, "attempt_cap", {"attempts": []}
     privileged = bool(getattr(policy, "privileged", False))
-    for k in range(attempt_cap(len(ids))):
+    for k in range(attempt_cap(len(ids)) if max_attempts is None else max_attempts):
         if not scene.remaining():
             stop = "cleared"
             break
@@ -411,3 +412,65 @@ def run_clutter(cfg: RunConfig, specs: list[ObjectSpec], out: Path, config_doc: 
 
 def config_doc_of(cfg: RunConfig) -> dict:
     return json.loads(json.dumps(asdict(cfg)))
+
+
+class RecordedGrasps:
+    """A stand-in policy for a replay: attempt k gets the grasp that attempt k of the run
+    executed (its `image_grasp`, at full precision), none where it executed none, and the
+    run's error where the policy failed."""
+
+    def __init__(self, attempts: list[dict], privileged: bool) -> None:
+        self.attempts, self.k, self.privileged = attempts, 0, privileged
+
+    def plan(self, obs) -> list:
+        from bench.grasp import Rectangle
+
+        a = self.attempts[self.k]
+        self.k += 1
+        if a["reason"] == "policy_error":
+            raise RuntimeError(a["detail"])
+        g = a["image_grasp"]
+        if g is None:
+            return []
+        return [Rectangle(g["x"], g["y"], g["theta_deg"], g["opening"], g["jaw"], g["score"])]
+
+
+# Attempt fields that say how the grasp reached the trial, not what the trial did (bench replay's rule).
+NOT_REPLAYED = ("executed_index",)
+
+
+def replay_attempt(run_dir: Path, scene_index: int, attempt: int) -> dict:
+    """Scene `scene_index` of a clutter run again, from its folder alone: the recorded grasps
+    of its attempts 0..attempt-1 bring the table to where attempt `attempt` started, and that
+    attempt's grasp is executed there; returns the new and the stored record and the fields
+    that differ (none when the replay is exact)."""
+    from bench.commands.replay import run_config
+    from bench.objects.sets import resolve_set
+    from bench.results.runs import read_json, read_trials
+
+    run_dir = Path(run_dir)
+    stored = next((r for r in read_trials(run_dir / SCENES_FILE) if r.get("scene") == scene_index), None)
+    if stored is None or "attempts" not in stored:
+        raise BenchError(f"{run_dir}: no scene {scene_index} with attempts (skipped, crashed or not run)")
+    if not 0 <= attempt < len(stored["attempts"]):
+        raise BenchError(f"{run_dir}: scene {scene_index} has attempts 0 to {len(stored['attempts']) - 1}")
+    doc = read_json(run_dir / "config.json")
+    cfg = run_config({k: v for k, v in doc.items() if k != "clutter"})
+    from dataclasses import replace
+
+    cfg = replace(cfg, clutter=ClutterConfig(**doc["clutter"]), trial=replace(cfg.trial, robot=cfg.robot))
+    by_id = {s.id: s for s in resolve_set(cfg.objects, cfg.units)}
+    unit = SceneUnit(scene_index, stored["scene_seed"], [by_id[i] for i in stored["objects"]])
+    objs = [build_object(s) for s in unit.specs]
+    _, model = build_clutter_model(objs, cfg.scene)
+    walled = build_clutter_model(objs, cfg.scene, cfg.clutter)[1] if cfg.clutter.kind == "pile" else None
+    scene = settled_clutter_scene(objs, unit.seed, cfg.scene, cfg.clutter, model, walled)
+    env = ClutterTrialEnv(objs, cfg.scene, cfg.trial, alone_model=model)
+    policy = RecordedGrasps(stored["attempts"], bool(stored.get("privileged")))
+    record, _ = play_scene(cfg, env, scene, model, policy, scene_index, max_attempts=attempt + 1)
+    if len(record["attempts"]) <= attempt:
+        raise BenchError(f"the replay stopped after {len(record['attempts'])} attempts, before attempt {attempt}")
+    new, old = record["attempts"][attempt], stored["attempts"][attempt]
+    skip = set(NOT_REPLAYED) | ({"detail"} if old["reason"] == "policy_error" else set())  # the error's words
+    differ = [k for k in old if k not in skip and new.get(k) != old[k]]
+    return {"replayed": new, "stored": old, "differences": differ}
