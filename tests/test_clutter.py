@@ -228,3 +228,12 @@ def test_compare_pairs_clutter_runs_and_refuses_a_single_object_run(tmp_path):
     same = subprocess.run([*_bench(), "gate", str(tmp_path / "centroid"), "--baseline", str(base)],
                           capture_output=True, text=True, timeout=300)
     assert same.returncode == 0 and "PASS" in same.stdout and "declutter rate" in same.stdout, same.stdout + same.stderr
+    report = subprocess.run([*_bench(), "report", str(tmp_path / "centroid"), str(tmp_path / "random"), "--out",
+                             str(tmp_path / "report")], capture_output=True, text=True, timeout=300)
+    assert report.returncode == 0, report.stderr
+    md = (tmp_path / "report" / "report.md").read_text()
+    attempts = sum(1 for _ in (tmp_path / "centroid" / "attempts.jsonl").open())
+    assert "Paired on the same scenes" in md and md.count("attempt ") >= attempts
+    drawn = list((tmp_path / "report" / "report_files").glob("run0_scene*.jpg"))
+    assert len(drawn) == attempts  # every attempt drawn on the image it was planned on
+    assert "data:image/jpeg;base64" in (tmp_path / "report" / "report.html").read_text()
