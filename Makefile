@@ -160,10 +160,17 @@ perf-plan: setup
 # re-makes those files after a deliberate change (commit them with the change).
 SHIPPED := centroid random ddnet dexnet dexnet-analytic ggcnn grconvnet
 CI_RUN := --objects ycb --limit 20 --poses 2 --seed 0 --robot ur5
+# Clutter in the gate: the heuristic that handles several objects and the best learned policy on piles
+# (README, Clutter), 10 seeded piles of 3 YCB objects each.
+CLUTTER_GATED := centroid-parts ddnet
+CI_CLUTTER := --objects ycb --scene pile --objects-per-scene 3 --scenes 10 --seed 0 --robot ur5
 ci-baselines: setup
 	for p in $(SHIPPED); do rm -rf results/ci/$$p; \
 	  $(BIN)/bench run --policy $$p $(CI_RUN) --out results/ci/$$p || exit 1; \
 	  $(BIN)/bench gate results/ci/$$p --write-baseline $(B)/ci/$$p.json || exit 1; done
+	for p in $(CLUTTER_GATED); do rm -rf results/ci/$${p}_pile; \
+	  $(BIN)/bench run --policy $$p $(CI_CLUTTER) --out results/ci/$${p}_pile || exit 1; \
+	  $(BIN)/bench gate results/ci/$${p}_pile --write-baseline $(B)/ci/$${p}_pile.json || exit 1; done
 
 # Everything in results/baselines/: the full-benchmark runs behind the README's tables, the CI
 # subsets, and the README's tables themselves (bench.results.tables rewrites them between markers).
@@ -173,7 +180,10 @@ baselines: ddnet-results dexnet-results rect-results ci-baselines
 gate: setup
 	status=0; for p in $(SHIPPED); do rm -rf results/ci/$$p; \
 	  $(BIN)/bench run --policy $$p $(CI_RUN) --out results/ci/$$p > /dev/null || exit 2; \
-	  $(BIN)/bench gate results/ci/$$p --baseline $(B)/ci/$$p.json || status=1; done; exit $$status
+	  $(BIN)/bench gate results/ci/$$p --baseline $(B)/ci/$$p.json || status=1; done; \
+	for p in $(CLUTTER_GATED); do rm -rf results/ci/$${p}_pile; \
+	  $(BIN)/bench run --policy $$p $(CI_CLUTTER) --out results/ci/$${p}_pile > /dev/null 2>&1 || exit 2; \
+	  $(BIN)/bench gate results/ci/$${p}_pile --baseline $(B)/ci/$${p}_pile.json || status=1; done; exit $$status
 
 # The UR5's IK against dm_control's on 500 targets of a YCB run (README, Dependencies): results/baselines/perf/ik.json
 perf-ik: setup

@@ -14,7 +14,8 @@ def main(args: argparse.Namespace) -> int:
 
     if args.write_baseline:
         doc = write_baseline(Path(args.run), Path(args.write_baseline))
-        print(f"wrote {args.write_baseline}: `{doc['policy']}` {doc['successes']}/{doc['trials_count']} trials")
+        what = "scenes' first attempts" if doc["config"].get("clutter") else "trials"
+        print(f"wrote {args.write_baseline}: `{doc['policy']}` {doc['successes']}/{doc['trials_count']} {what}")
         return 0
     if not args.baseline:
         raise BenchError("bench gate: give --baseline FILE (or --write-baseline FILE to make one)")
