@@ -225,7 +225,8 @@ def play_scene(cfg: RunConfig, env: ClutterTrialEnv, scene: ClutterScene, model:
             "objects_lifted": [ids[i] for i in fate["lifted"]], "objects_cleared": [ids[i] for i in cleared],
             "knocked_off": [ids[i] for i in knocked], "pushed_m": pushed,
             "max_push_m": max(pushed.values(), default=0.0), "objects_left": len(left),
-            "max_penetration_m": res["max_penetration_m"], "object_rise_m": res["object_rise_m"],
+            "max_penetration_m": res["max_penetration_m"], "peak_contact_n": res["peak_contact_n"],
+            "object_rise_m": res["object_rise_m"],
             "lost_at": res["lost_at"], "opening_clipped": res["opening_clipped"],
         })
         timings["attempts"].append({"plan": round(plan.seconds, 5), "total": round(time.perf_counter() - ta, 5),

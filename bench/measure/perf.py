@@ -18,7 +18,9 @@ Writes OUT/perf.json and OUT/perf.md (the README quotes the table). Measured:
 - planning: the median latency of every shipped policy on one thread (as in a worker);
 - graded: `bench run --repeats 3` against the one-shot run on the same scenes, 1 worker:
   trials per minute, and one repeat's cost as a share of a whole trial (`--only graded`
-  re-measures just this part).
+  re-measures just this part);
+- clutter: `centroid-parts` on `--clutter-scenes` YCB piles of 5, 1 worker, caches warm: seconds per
+  attempt and per cleared object (`--only clutter`).
 """
 
 from __future__ import annotations
@@ -206,6 +208,31 @@ def graded_rates(limit: int, poses: int, repeats: int = 3) -> dict:
             "repeat_vs_one_shot_trial": round(per_repeat / per_trial, 3)}
 
 
+def clutter_rates(scenes: int, objects_per_scene: int = 5) -> dict:
+    """`bench run --policy centroid-parts --scene pile` on YCB with the UR5, 1 worker, caches warm
+    (a first run fills them): seconds per scene, per attempt and per cleared object, and where a
+    scene's time goes (settling the pile, the attempts)."""
+    from bench.sim.clutter import ClutterConfig
+
+    cfg = RunConfig(policy="centroid-parts", objects="ycb", robot="ur5",
+                    clutter=ClutterConfig(kind="pile", objects_per_scene=objects_per_scene), scenes=scenes)
+    with TemporaryDirectory() as tmp:
+        run_benchmark(cfg, Path(tmp) / "warm", show_progress=False, save_observations=False)
+        t0 = time.perf_counter()
+        summary = run_benchmark(cfg, Path(tmp) / "timed", show_progress=False, execution=ExecConfig(workers=1))
+        wall = time.perf_counter() - t0
+        rows = [json.loads(line) for line in (Path(tmp) / "timed" / "timings.jsonl").read_text().splitlines()]
+    settle = sum(r["timings"].get("settle", 0.0) for r in rows)
+    attempts = [a for r in rows for a in r["timings"].get("attempts", [])]
+    return {"scenes": summary["scenes"], "objects_per_scene": objects_per_scene, "attempts": summary["attempts"],
+            "cleared": summary["cleared"], "wall_s": round(wall, 1),
+            "s_per_scene": round(wall / max(1, summary["scenes"]), 2),
+            "s_per_attempt": round(wall / max(1, summary["attempts"]), 2),
+            "s_per_cleared_object": round(wall / max(1, summary["cleared"]), 2),
+            "settle_s_per_scene": round(settle / max(1, len(rows)), 2),
+            "attempt_s_mean": round(sum(a["total"] for a in attempts) / max(1, len(attempts)), 2)}
+
+
 def labelling_rates(limit: int, candidates: int) -> dict:
     """`make data`'s settings (random objects, 2 scenes each) on the first `limit` objects."""
     cfg = DatasetConfig(objects="random", scenes_per_object=2, limit=limit,
@@ -327,6 +354,13 @@ def markdown(doc: dict) -> str:
                     f"**{g['graded_trials_per_min']:,} trials/min** ({g['graded_executions_per_min']:,} executions/min; "
                     f"one-shot {g['one_shot_trials_per_min']:,}); a repeat costs "
                     f"{g['repeat_vs_one_shot_trial']:.2f} of a one-shot trial | |")
+    c = doc.get("clutter")
+    if c:
+        rows.append(f"| clutter: `bench run --policy centroid-parts --scene pile`, ur5, 1 worker, {c['scenes']} piles of "
+                    f"{c['objects_per_scene']} | **{c['s_per_attempt']:.1f} s per attempt**, "
+                    f"**{c['s_per_cleared_object']:.1f} s per cleared object** ({c['s_per_scene']:.1f} s per scene, of "
+                    f"which building the scene's models and its settled pile (cached) {c['settle_s_per_scene']:.1f} s; an "
+                    f"attempt {c['attempt_s_mean']:.1f} s) | |")
     rows.append("| planning, median, 1 thread | " + ", ".join(f"{p} {ms:.1f} ms" for p, ms in doc["planning_ms"].items())
                 + " | |")
     return "\n".join(rows) + "\n"
@@ -341,7 +375,8 @@ def main() -> None:
     parser.add_argument("--memory-trials", type=int, default=5000)
     parser.add_argument("--plan-observations", type=int, default=30)
     parser.add_argument("--out", default="results/baselines/perf")
-    parser.add_argument("--only", choices=["memory", "graded"], default=None,
+    parser.add_argument("--clutter-scenes", type=int, default=10)
+    parser.add_argument("--only", choices=["memory", "graded", "clutter"], default=None,
                         help="re-measure one part, keeping the others in OUT/perf.json")
     args = parser.parse_args()
     out = Path(args.out)
@@ -349,6 +384,8 @@ def main() -> None:
         doc = json.loads((out / "perf.json").read_text())
         if args.only == "memory":
             doc["memory"] = memory_growth(args.memory_trials, workers=2)
+        elif args.only == "clutter":
+            doc["clutter"] = clutter_rates(args.clutter_scenes)
         else:
             doc["graded"] = graded_rates(args.limit, args.poses)
         doc[args.only]["git_commit"] = git_commit()
@@ -364,6 +401,7 @@ def main() -> None:
     print(json.dumps(doc["labelling"], indent=1), flush=True)
     doc["planning_ms"] = planning_latency(args.plan_observations)
     doc["graded"] = graded_rates(args.limit, args.poses)
+    doc["clutter"] = clutter_rates(args.clutter_scenes)
     doc["memory"] = memory_growth(args.memory_trials, workers=2)
     out.mkdir(parents=True, exist_ok=True)
     (out / "perf.json").write_text(json.dumps(doc, indent=1) + "\n")

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from bench.results.runs import TRIALS_FILE, read_trials
 
-ADDED_LATER = {"timings", "asset_hash", "replans", "nudge", "opening_clipped"}
+ADDED_LATER = {"timings", "asset_hash", "replans", "nudge", "opening_clipped", "peak_contact_n"}
 
 
 def _close(a: object, b: object) -> bool:

@@ -42,6 +42,7 @@ LOCK_SLACK = 1e-4  # m: a locked finger may sit this far inside its commanded op
 # m a closing finger may move back out: a transmission's backlash. Without it the limit would
 # freeze the momentary dent of the impact (contacts are stiff, not rigid) and fight the contact.
 RATCHET_BACKLASH = 0.001
+PAD_SLAB = 0.003  # m: contacts within 1.5 mm of a finger's inner face count as the pad's (add_gripper)
 
 
 def nearest_jaw_size(jaw_px: float, K: np.ndarray, depth: float) -> float:
@@ -99,6 +100,13 @@ def add_gripper(parent: mujoco.MjsBody, spec: mujoco.MjSpec, cfg: GripperConfig,
                         size=[cfg.finger_thickness / 2, cfg.jaw / 2, cfg.finger_length / 2],
                         pos=[sign * cfg.finger_thickness / 2, 0, -cfg.finger_length / 2], mass=0.05,
                         rgba=[0.7, 0.7, 0.75, 1], contype=ROBOT_CONTYPE, conaffinity=ROBOT_CONAFFINITY)
+        # The pad: a slab PAD_SLAB thick about the finger's inner face, where the squeeze's contacts
+        # lie. A touch sensor sums the normal forces of the contacts inside it (peak_contact_n); a
+        # site and a sensor change nothing in the dynamics.
+        finger.add_site(name=f"pad_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[0, 0, -cfg.finger_length / 2],
+                        size=[PAD_SLAB / 2, cfg.jaw / 2 + 0.001, cfg.finger_length / 2 + 0.001], group=4)
+        spec.add_sensor(name=f"pad_{side}_touch", type=mujoco.mjtSensor.mjSENS_TOUCH,
+                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"pad_{side}")
     eq = spec.add_equality(name="finger_coupling", type=mujoco.mjtEq.mjEQ_JOINT)
     eq.name1, eq.name2 = "finger_right", "finger_left"
     eq.data = [0.0, 1.0] + [0.0] * (len(eq.data) - 2)  # q_right = q_left
@@ -121,6 +129,7 @@ class GripperHandles:
     palm_geom: int
     robot_geoms: np.ndarray
     tcp_site: int
+    pad_touch: tuple[int, int]  # sensordata addresses of the pads' touch sensors (left, right)
 
     @staticmethod
     def from_model(model: mujoco.MjModel) -> GripperHandles:
@@ -138,6 +147,8 @@ class GripperHandles:
             palm_geom=geom("palm"),
             robot_geoms=robot,
             tcp_site=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tcp"),
+            pad_touch=tuple(int(model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, f"pad_{s}_touch")])
+                            for s in ("left", "right")),
         )
 
     def opening(self, data: mujoco.MjData) -> float:

@@ -78,6 +78,7 @@ class ClutterTrialEnv(TrialEnv):
         self.scene = scene
         self.sim_time = 0.0
         self._max_pen = 0.0
+        self._peak_contact = 0.0
         self.first_touch = None
         self.lift_heights = []
         self.z_start = [float(self.data.xipos[b][2]) for b in self.object_bodies]

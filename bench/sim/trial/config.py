@@ -99,6 +99,9 @@ class TrialResult:
     object_rise_m: float = 0.0  # how high the object was lifted above where it lay
     carry_m: float = 0.0  # horizontal distance from where the object lay to the drop point
     max_penetration_m: float = 0.0  # deepest contact seen during the trial
+    # N: from the close on, the largest total normal force on one finger pad (its touch sensor;
+    # the drive pushes GripperConfig.squeeze, 125 N, per finger)
+    peak_contact_n: float = 0.0
     lost_at: dict | None = None  # when and why holding stopped: {"phase", "t_s", "why"}
     nudge: dict | None = None  # the disturbance applied after the observation
     replans: int = 0  # closed loop: how many re-plans changed the target

@@ -76,6 +76,7 @@ class TrialEnv(TrialState):
         result.opening_clipped = bool(self._goal.wg.opening > cfg.gripper.max_opening)
         result.object_rise_m = round(self._rise, 4)
         result.max_penetration_m = round(self._max_pen, 5)
+        result.peak_contact_n = round(float(self._peak_contact), 1)
         result.lost_at = self._lost
         return result
 

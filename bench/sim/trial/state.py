@@ -89,6 +89,7 @@ class TrialState:
         self._phase_name = ""
         self._phase_t0 = 0.0
         self._max_pen = 0.0
+        self._peak_contact = 0.0  # N: the squeeze's largest pad force so far (peak_contact_n)
         self._on_phase: Callable[[str], None] | None = None
         # Called after every physics step with the env (a video recorder); None: nothing.
         self.on_step: Callable[["TrialState"], None] | None = None
@@ -142,6 +143,7 @@ class TrialState:
         self.scene = scene
         self.sim_time = 0.0
         self._max_pen = 0.0
+        self._peak_contact = 0.0
 
     def observe(self) -> Observation:
         # The parked robot is out of the default camera's view; a wider camera (--camera jacquard)
@@ -274,11 +276,16 @@ class TrialState:
         goals = path[i] + (x - i)[:, None] * (path[i + 1] - path[i])
         model, data, drive = self.model, self.data, self.drive
         apply, check, step = self.robot.apply, self._check_penetration, mujoco.mj_step
+        touch, (pad_l, pad_r) = data.sensordata, self.grip.pad_touch
+        peak = self._peak_contact
         for goal in goals:
             apply(data, goal)
             step(model, data)
             if drive.closing or drive.opening:
                 drive.step(data)
+                if drive.closing:  # the squeeze: the larger pad's total normal force
+                    peak = max(peak, touch[pad_l], touch[pad_r])
+                    self._peak_contact = peak
             self.sim_time += dt
             check()
             if self.on_step is not None:
