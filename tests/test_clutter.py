@@ -101,6 +101,8 @@ def test_a_successful_attempt_removes_exactly_the_object_it_lifted(shapes):
         assert a["objects_left"] == left - gone
         if a["success"]:
             assert a["objects_cleared"] == a["objects_lifted"] == [a["target"]]
+            # the pads' touch sensors see the squeeze: about the drive's 125 N on the busier pad
+            assert 0.8 * run.trial.gripper.squeeze <= a["peak_contact_n"] <= 3 * run.trial.gripper.squeeze
         left = a["objects_left"]
     assert record["stop"] in ("cleared", "consecutive_failures", "no_grasp")
     assert record["privileged"] is True
