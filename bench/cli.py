@@ -10,7 +10,6 @@ import sys
 from collections.abc import Callable
 
 from bench.commands.common import (
-    SCENE_KINDS,
     add_allow_crashed,
     add_clutter,
     add_execution,
@@ -136,8 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_units(p)
     add_physics(p)
     p.add_argument("--scenes-per-object", type=int, default=2)
-    p.add_argument("--scene", default="single", choices=SCENE_KINDS,
-                   help="single (the only kind bench dataset labels so far)")
+    add_clutter(p)
     p.add_argument("--out", required=True)
     p.add_argument("--limit", type=int, default=0, help="only the first N objects")
     add_execution(p)

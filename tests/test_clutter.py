@@ -183,10 +183,34 @@ def test_bad_clutter_options_are_one_error_line(tmp_path, args, message):
     assert message in done.stderr and "Traceback" not in done.stderr, done.stderr
 
 
-def test_dataset_refuses_clutter_in_one_line(tmp_path):
-    done = subprocess.run([*_bench(), "dataset", "--objects", "shapes", "--scene", "pile",
-                           "--out", str(tmp_path / "d")], capture_output=True, text=True, timeout=300)
-    assert done.returncode != 0 and "not built yet" in done.stderr and "Traceback" not in done.stderr
+def test_dataset_labels_piles_in_jacquards_layout(tmp_path):
+    from bench.data.jacquard import iter_jacquard
+
+    out = tmp_path / "d"
+    done = subprocess.run([*_bench(), "dataset", "--objects", "shapes", "--scene", "pile", "--objects-per-scene", "3",
+                           "--scenes", "2", "--candidates", "4", "--workers", "0", "--out", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = [json.loads(line) for line in (out / "scenes.jsonl").read_text().splitlines()]
+    assert [r["object"] for r in rows] == ["pile_0000", "pile_0001"] and all(len(r["scene_objects"]) == 3 for r in rows)
+    for r in rows:
+        prefix = out / r["folder"] / r["image"]
+        for suffix in ("_RGB.png", "_perfect_depth.tiff", "_mask.png", "_grasps.txt", "_candidates.jsonl"):
+            assert Path(f"{prefix}{suffix}").is_file()
+        labels = [json.loads(line) for line in Path(f"{prefix}_candidates.jsonl").read_text().splitlines()]
+        assert len(labels) == r["candidates"] and sum(c["success"] for c in labels) == r["positives"]
+        assert all(c["objects_lifted"] for c in labels if c["success"])  # a positive lifted some object
+    samples = list(iter_jacquard(out))
+    assert len(samples) == 2 and sum(len(s.grasps) for s in samples) == sum(r["grasp_lines"] for r in rows)
+    meta = json.loads((out / "dataset.json").read_text())
+    assert meta["config"]["clutter"]["kind"] == "pile" and "by scene" in meta["splits"]
+
+
+def test_dataset_clutter_refusals_are_one_line(tmp_path):
+    for extra, message in ((["--rerender", str(tmp_path)], "--rerender"), (["--scenes-per-object", "3"], "--scenes N")):
+        done = subprocess.run([*_bench(), "dataset", "--objects", "shapes", "--scene", "pile", *extra,
+                               "--out", str(tmp_path / "d")], capture_output=True, text=True, timeout=300)
+        assert done.returncode != 0 and message in done.stderr and "Traceback" not in done.stderr, done.stderr
 
 
 def test_centroid_plans_one_grasp_per_mask_part_highest_first():

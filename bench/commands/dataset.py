@@ -16,9 +16,10 @@ def main(args: argparse.Namespace) -> int:
 
     from bench.labelling.generate import DatasetConfig, generate
 
-    if getattr(args, "scene", "single") != "single":
-        raise BenchError(f"bench dataset --scene {args.scene}: labelling cluttered images is not built yet; "
-                         "bench dataset labels single-object scenes (--scene single)")
+    if args.scene != "single":
+        return _clutter(args)
+    if args.objects_per_scene is not None or args.scenes is not None:
+        raise BenchError("--objects-per-scene and --scenes need --scene pile or packed")
     if args.rerender:
         return _rerender(args)
     base = DatasetConfig()
@@ -51,5 +52,30 @@ def _rerender(args: argparse.Namespace) -> int:
     cfg = scene_config(args)  # only its camera and appearance are used: the rest is SRC's
     result = rerender(Path(args.rerender), Path(args.out), cfg.camera, cfg.appearance, execution=execution_config(args))
     print(json.dumps({k: v for k, v in result.items() if k not in ("config", "versions", "framing")}, indent=1))
+    return crash_exit(result["crashed"], result["images"] + result["crashed"], "images",
+                      f'the "crashed" lines of {Path(args.out) / SCENES_FILE}')
+
+
+def _clutter(args: argparse.Namespace) -> int:
+    """bench dataset --scene pile|packed (bench.labelling.clutter)."""
+    from dataclasses import replace
+
+    from bench.labelling.clutter import ClutterDatasetConfig, generate_clutter
+    from bench.sim.clutter import ClutterConfig
+
+    if args.rerender:
+        raise BenchError("--rerender re-renders single-object data sets; a clutter set is made again with --scene")
+    base = ClutterDatasetConfig()
+    if args.scenes_per_object != 2:
+        raise BenchError("--scenes-per-object is for --scene single; a clutter set takes --scenes N")
+    n = 5 if args.objects_per_scene is None else args.objects_per_scene
+    if n < 1:
+        raise BenchError(f"--objects-per-scene {n}: give at least 1")
+    objects = args.objects
+    cfg = ClutterDatasetConfig(objects=objects, units=args.units, clutter=ClutterConfig(kind=args.scene, objects_per_scene=n),
+                               scenes=args.scenes if args.scenes is not None else base.scenes, seed=args.seed,
+                               sampler=replace(base.sampler, candidates=args.candidates), scene=scene_config(args))
+    result = generate_clutter(cfg, Path(args.out), execution=execution_config(args))
+    print(json.dumps({k: v for k, v in result.items() if k not in ("config", "versions")}, indent=1))
     return crash_exit(result["crashed"], result["images"] + result["crashed"], "images",
                       f'the "crashed" lines of {Path(args.out) / SCENES_FILE}')

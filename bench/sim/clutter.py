@@ -90,8 +90,8 @@ def check_fits(objs: list[SimObject], clutter: ClutterConfig) -> None:
     for obj in objs:
         longest = float(np.max(obj.extents))
         if longest > clutter.workspace:
-            raise BenchError(f"{obj.spec.id}: {longest * 100:.1f} cm long, larger than the {clutter.workspace * 100:g} cm "
-                             f"clutter workspace; leave it out of the set (--limit, or a folder without it)")
+            raise BenchError(f"{obj.spec.id}: {longest * 100:.1f} cm long, longer than the {clutter.workspace * 100:g} cm "
+                             "clutter workspace")
 
 
 def _walls(spec: mujoco.MjSpec, clutter: ClutterConfig) -> None:
