@@ -455,6 +455,7 @@ def _main_clutter(cfg: RunConfig, args: argparse.Namespace) -> int:
                             execution=execution_config(args), shared_planner=args.shared_planner)
     print((out / PER_OBJECT_MD).read_text())
     print(f"{summary['policy']}: {summary['successes']}/{summary['attempts']} attempts succeeded, "
-          f"{summary['cleared']}/{summary['objects']} objects cleared over {summary['scenes']} scenes; results in {out}/")
+          f"{summary['cleared']}/{summary['objects']} objects cleared over "
+          f"{summary['scenes'] - summary['unsettled_after_attempt']} scenes; results in {out}/")
     return crash_exit(summary["crashed"], summary["scenes"] + summary["crashed"], "scenes",
                       f'the "crashed" lines of {out / "scenes.jsonl"}')

@@ -307,9 +307,12 @@ def summarize_clutter(scenes: list[dict], header: dict) -> dict:
     crashed = [s for s in scenes if s.get("reason") == "crashed"]
     attempts = [a for s in done for a in s["attempts"]]
     succ = sum(a["success"] for a in attempts)
-    n_obj = sum(len(s["objects"]) for s in done)
-    cleared = sum(s["cleared"] for s in done)
-    per_scene = [s["cleared"] / len(s["objects"]) for s in done]
+    # A scene whose objects did not come to rest after an attempt ended there by the harness's
+    # doing, not the policy's: its attempts count, but not its declutter rate.
+    whole = [s for s in done if s["stop"] != "unsettled"]
+    n_obj = sum(len(s["objects"]) for s in whole)
+    cleared = sum(s["cleared"] for s in whole)
+    per_scene = [s["cleared"] / len(s["objects"]) for s in whole]
     first = [s["attempts"][0]["success"] for s in done if s["attempts"]]
     reasons: dict[str, int] = {}
     for a in attempts:
@@ -329,11 +332,12 @@ def summarize_clutter(scenes: list[dict], header: dict) -> dict:
     return {
         **header,
         "scenes": len(done), "crashed": len(crashed), "attempts": len(attempts), "successes": succ,
+        "unsettled_after_attempt": len(done) - len(whole),
         "success_rate": succ / len(attempts) if attempts else 0.0,
         "success_ci95": list(wilson_interval(succ, len(attempts))) if attempts else [0.0, 1.0],
         "objects": n_obj, "cleared": cleared, "declutter_rate": cleared / n_obj if n_obj else 0.0,
         "declutter_ci95": list(bootstrap_interval(per_scene)),
-        "attempts_per_cleared_object": len(attempts) / cleared if cleared else None,
+        "attempts_per_cleared_object": sum(len(s["attempts"]) for s in whole) / cleared if cleared else None,
         "first_attempt_successes": sum(first), "first_attempt_rate": sum(first) / len(first) if first else 0.0,
         "first_attempt_ci95": list(wilson_interval(sum(first), len(first))) if first else [0.0, 1.0],
         "double_picks": sum(a["reason"] == "double_pick" for a in attempts),
@@ -353,7 +357,10 @@ def clutter_table(summary: dict) -> str:
              f"{s['robot']}{', privileged' if s.get('privileged') else ''})", "",
              f"- grasp success: {format_rate(s['successes'], s['attempts'], s['success_ci95'])} of attempts",
              f"- declutter: {s['cleared']}/{s['objects']} objects ({100 * s['declutter_rate']:.1f}%, 95% CI "
-             f"{100 * s['declutter_ci95'][0]:.1f}-{100 * s['declutter_ci95'][1]:.1f}%) over {s['scenes']} scenes",
+             f"{100 * s['declutter_ci95'][0]:.1f}-{100 * s['declutter_ci95'][1]:.1f}%) over "
+             f"{s['scenes'] - s.get('unsettled_after_attempt', 0)} scenes"
+             + (f" ({s['unsettled_after_attempt']} more ended when their objects did not come to rest after an "
+                "attempt: left out)" if s.get("unsettled_after_attempt") else ""),
              f"- first attempt: {format_rate(s['first_attempt_successes'], s['scenes'], s['first_attempt_ci95'])}",
              "- attempts per cleared object: "
              + (f"{s['attempts_per_cleared_object']:.2f}" if s['attempts_per_cleared_object'] else "-"),

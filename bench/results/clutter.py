@@ -62,6 +62,7 @@ def gate_rows(folder: Path) -> list[dict]:
 
 def compare_clutter(run_a: Path, run_b: Path, allow_partial: bool = False, allow_crashed: bool = False) -> dict:
     a, b = read_scenes(run_a, allow_crashed), read_scenes(run_b, allow_crashed)
+    # the declutter pairing leaves out scenes either run ended unsettled (bench.engine.clutter.summarize_clutter)
     shared = sorted(a.keys() & b.keys())
     if not shared:
         raise BenchError(f"{run_a} and {run_b}: no scene in common (another --seed, set or --objects-per-scene?)")
@@ -73,13 +74,14 @@ def compare_clutter(run_a: Path, run_b: Path, allow_partial: bool = False, allow
     first_b = [bool(b[k]["attempts"] and b[k]["attempts"][0]["success"]) for k in shared]
     only_a = sum(x and not y for x, y in zip(first_a, first_b))
     only_b = sum(y and not x for x, y in zip(first_a, first_b))
-    rate_a = [a[k]["cleared"] / len(k[2]) for k in shared]
-    rate_b = [b[k]["cleared"] / len(k[2]) for k in shared]
+    whole = [k for k in shared if a[k].get("stop") != "unsettled" and b[k].get("stop") != "unsettled"]
+    rate_a = [a[k]["cleared"] / len(k[2]) for k in whole]
+    rate_b = [b[k]["cleared"] / len(k[2]) for k in whole]
     diffs = [x - y for x, y in zip(rate_a, rate_b)]
     return {"kind": "clutter", "run_a": str(run_a), "run_b": str(run_b), "scenes": len(shared), "unmatched": unmatched,
             "first_attempt": {"a": sum(first_a), "b": sum(first_b), "only_a": only_a, "only_b": only_b,
                               "p_value": mcnemar_exact(only_a, only_b)},
-            "declutter": {"a": sum(rate_a) / len(shared), "b": sum(rate_b) / len(shared),
+            "declutter": {"scenes": len(whole), "a": sum(rate_a) / max(1, len(whole)), "b": sum(rate_b) / max(1, len(whole)),
                           "a_better": sum(d > 0 for d in diffs), "b_better": sum(d < 0 for d in diffs),
                           "p_value": sign_flip_test(diffs)}}
 
@@ -91,6 +93,7 @@ def format_clutter_compare(r: dict) -> str:
         + (f" ({r['unmatched']} unmatched left out)" if r["unmatched"] else ""),
         f"first attempt: A {f['a']}/{r['scenes']}, B {f['b']}/{r['scenes']}; discordant {f['only_a']}:{f['only_b']}, "
         f"exact McNemar p = {f['p_value']:.4g}",
-        f"declutter rate per scene: A {100 * d['a']:.1f}%, B {100 * d['b']:.1f}%; A better in {d['a_better']}, "
+        f"declutter rate per scene ({d['scenes']} scenes that both runs finished at rest): A {100 * d['a']:.1f}%, "
+        f"B {100 * d['b']:.1f}%; A better in {d['a_better']}, "
         f"B in {d['b_better']} scenes, sign-flip p = {d['p_value']:.4g}",
     ])
