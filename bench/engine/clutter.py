@@ -480,5 +480,8 @@ def replay_attempt(run_dir: Path, scene_index: int, attempt: int) -> dict:
         raise BenchError(f"the replay stopped after {len(record['attempts'])} attempts, before attempt {attempt}")
     new, old = record["attempts"][attempt], stored["attempts"][attempt]
     skip = set(NOT_REPLAYED) | ({"detail"} if old["reason"] == "policy_error" else set())  # the error's words
-    differ = [k for k in old if k not in skip and new.get(k) != old[k]]
+    def plain(v):  # the grasp's type: a replay executes the recorded rectangle (bench replay's rule)
+        return {k: x for k, x in v.items() if k != "kind"} if isinstance(v, dict) else v
+
+    differ = [k for k in old if k not in skip and plain(new.get(k)) != plain(old[k])]
     return {"replayed": new, "stored": old, "differences": differ}

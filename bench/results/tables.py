@@ -333,7 +333,39 @@ def transfer_table(root: Path) -> str:
     return "\n".join(rows) + "\n"
 
 
-TABLES = {"comparison": comparison_table, "failures": failure_table, "ablation": ablation_table, "pairs": pairs_table, "perf": perf_table,
+CLUTTER_POLICIES = ("ddnet", "grconvnet", "ggcnn", "dexnet", "dexnet-analytic", "centroid-parts", "centroid", "random")
+
+
+def clutter_table(root: Path) -> str:
+    """Every policy's clutter baseline (ROOT/clutter/P_ycb_pile5_ur5 and _packed5_): rates, and the paired tests
+    against centroid-parts on the same scenes (bench.results.clutter)."""
+    from bench.results.clutter import compare_clutter
+
+    rows = ["| policy | scene | scenes | grasp success (attempts) | declutter (objects) | first attempt | attempts per "
+            "cleared object | double picks | knocked off | vs centroid-parts: first attempt p (A:B) | declutter p (A:B) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for kind in ("pile", "packed"):
+        for pol in CLUTTER_POLICIES:
+            folder = root / "clutter" / f"{pol}_ycb_{kind}5_ur5"
+            s = _summary(folder)
+            if s is None:
+                continue
+            vs = "-", "-"
+            ref = root / "clutter" / f"centroid-parts_ycb_{kind}5_ur5"
+            if pol != "centroid-parts" and _summary(ref) is not None:
+                c = compare_clutter(folder, ref, allow_partial=True)
+                f, d = c["first_attempt"], c["declutter"]
+                vs = (f"{f['p_value']:.2g} ({f['only_a']}:{f['only_b']})", f"{d['p_value']:.2g} ({d['a_better']}:{d['b_better']})")
+            apc = s["attempts_per_cleared_object"]
+            rows.append(f"| {pol} | {kind} | {s['scenes']} | {format_rate(s['successes'], s['attempts'], s['success_ci95'], label='')} "
+                        f"| {s['cleared']}/{s['objects']} = {100 * s['declutter_rate']:.1f}% "
+                        f"({100 * s['declutter_ci95'][0]:.1f}-{100 * s['declutter_ci95'][1]:.1f}) "
+                        f"| {s['first_attempt_successes']}/{s['scenes']} | {'-' if apc is None else f'{apc:.2f}'} "
+                        f"| {s['double_picks']} | {s['knocked_off']} | {vs[0]} | {vs[1]} |")
+    return "\n".join(rows) + "\n"
+
+
+TABLES = {"clutter": clutter_table, "comparison": comparison_table, "failures": failure_table, "ablation": ablation_table, "pairs": pairs_table, "perf": perf_table,
           "closed-loop": closed_loop_table, "judge-cases": judge_cases_table,
           "sensitivity": sensitivity_table, "perf-before": perf_before_table, "byo": byo_table,
           "byo-rect": byo_rect_table, "final-size-curve": final_size_curve_table,
