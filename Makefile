@@ -14,7 +14,7 @@ OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 DATA ?= data/random400
 EPOCHS ?= 40
 
-.PHONY: transfer-results setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-stability perf-judge perf-dataset byo-results graded-results sensitivity data data-household curve-ddnet train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean
+.PHONY: bench-clutter transfer-results setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-stability perf-judge perf-dataset byo-results graded-results sensitivity data data-household curve-ddnet train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -43,6 +43,14 @@ test-slow: setup
 
 bench: setup
 	$(BIN)/bench run --policy $(POLICY) --objects $(OBJECTS) --robot $(ROBOT) --poses $(POSES) --seed $(SEED) --jaw $(JAW) --out $(OUT)
+
+# The clutter protocol (README, Clutter): SCENES seeded piles (or SCENE=packed) of N objects, cleared attempt by attempt.
+SCENE ?= pile
+N ?= 5
+SCENES ?= 100
+bench-clutter: setup
+	$(BIN)/bench run --policy $(POLICY) --objects $(OBJECTS) --robot $(ROBOT) --scene $(SCENE) --objects-per-scene $(N) \
+	  --scenes $(SCENES) --seed $(SEED) --jaw $(JAW) --out results/$(POLICY)_$(OBJECTS)_$(SCENE)$(N)_$(ROBOT)
 
 # Re-create the shipped CoACD decompositions of the default set (about 7 minutes on 2 cores).
 assets: setup
