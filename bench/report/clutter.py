@@ -81,8 +81,8 @@ def _pair_line(p: dict, runs: list[dict]) -> str:
         return f"{a} vs {b}: not paired ({p['error']})"
     f, d = p["first_attempt"], p["declutter"]
     return (f"{a} vs {b}, {p['scenes']} shared scenes: first attempt {f['a']} vs {f['b']} (discordant "
-            f"{f['only_a']}:{f['only_b']}, exact McNemar p = {f['p_value']:.3g}); declutter {_pct(d['a'])} vs "
-            f"{_pct(d['b'])} (sign-flip p = {d['p_value']:.3g})")
+            f"{f['only_a']}:{f['only_b']}, exact McNemar p = {f['p_value']:.3g}); declutter on the {d['scenes']} scenes both "
+            f"finished at rest {_pct(d['a'])} vs {_pct(d['b'])} (sign-flip p = {d['p_value']:.3g})")
 
 
 def to_markdown(c: dict) -> str:
