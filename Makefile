@@ -170,7 +170,7 @@ SHIPPED := centroid random ddnet dexnet dexnet-analytic ggcnn grconvnet
 CI_RUN := --objects ycb --limit 20 --poses 2 --seed 0 --robot ur5
 # Clutter in the gate: the heuristic that handles several objects and the best learned policy on piles
 # (README, Clutter), 10 seeded piles of 3 YCB objects each.
-CLUTTER_GATED := centroid-parts ddnet
+CLUTTER_GATED := centroid-parts dexnet
 CI_CLUTTER := --objects ycb --scene pile --objects-per-scene 3 --scenes 10 --seed 0 --robot ur5
 ci-baselines: setup
 	for p in $(SHIPPED); do rm -rf results/ci/$$p; \
