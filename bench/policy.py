@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import sys
 import time
 import typing
 from collections.abc import Callable, Sequence
@@ -217,3 +218,10 @@ def load_policy(name: str, options: dict[str, str] | None = None) -> Any:
     if not callable(getattr(policy, "plan", None)):
         raise BenchError(f"'{name}' has no plan(obs) method")
     return policy
+
+
+def single_thread_torch() -> None:
+    """One torch thread per worker: the workers are the parallelism, and a network's sums
+    then come out bit for bit the same in every worker (the thread count changes them)."""
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)

@@ -11,10 +11,8 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-import cv2
 import numpy as np
 
-from bench.cache import write_atomic
 from bench.commands.common import crash_exit, execution_config, scene_config
 from bench.data.splits import SPLITS_FILE, read_splits, split_members
 from bench.errors import BenchError
@@ -22,7 +20,15 @@ from bench.execution import ExecConfig, RunFolder, Task, UnitResult, execute, pr
 from bench.execution.backends import ask_parent
 from bench.grasp import Grasp
 from bench.objects.sets import ObjectSpec, resolve_set
-from bench.policy import Observation, PolicyInput, call_policy, call_policy_batch, load_policy, parse_policy_options
+from bench.policy import (  # single_thread_torch: moved there, imported from here too
+    Observation,
+    PolicyInput,
+    call_policy,
+    call_policy_batch,
+    load_policy,
+    parse_policy_options,
+    single_thread_torch,
+)
 from bench.provenance import package_versions
 from bench.results.runs import (
     OBSERVATIONS_DIR,
@@ -37,6 +43,7 @@ from bench.results.runs import (
 )
 from bench.results.summary import summarize, write_summary, write_tables
 from bench.sim.clutter import ClutterConfig
+from bench.sim.observation import save_observation  # noqa: F401  (moved there; imported from here too)
 from bench.sim.object_sim import ObjectSim
 from bench.sim.scene import SceneConfig, UnsettledScene, scene_seed
 from bench.sim.trial import FAILURE_REASONS, TrialConfig, TrialEnv, TrialResult
@@ -130,14 +137,6 @@ def _identity(config: dict) -> dict:
     return {k: v for k, v in config.items() if k not in ("limit", "poses", "split", "scenes")}
 
 
-def save_observation(obs: Observation, folder: Path, name: str) -> None:
-    """The trial's observation as a JPEG (quality 90, ~6 KB at 320 px), for reports: they
-    draw the executed grasp on it without the simulator. Output only; trials never read it.
-    Written under a temporary name, so a killed worker never leaves half a file."""
-    write_atomic(folder / f"{name}.jpg", lambda tmp: cv2.imwrite(str(tmp), cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR),
-                                                                 [cv2.IMWRITE_JPEG_QUALITY, 90]))
-
-
 def resident_mb() -> float:
     """This process's resident memory now (Linux /proc; 0 elsewhere), for timings.jsonl."""
     try:
@@ -145,13 +144,6 @@ def resident_mb() -> float:
     except (OSError, IndexError, ValueError):
         return 0.0
     return round(pages * os.sysconf("SC_PAGE_SIZE") / 2**20, 1)
-
-
-def single_thread_torch() -> None:
-    """One torch thread per worker: the workers are the parallelism, and a network's sums
-    then come out bit for bit the same in every worker (the thread count changes them)."""
-    if "torch" in sys.modules:
-        sys.modules["torch"].set_num_threads(1)
 
 
 @dataclass

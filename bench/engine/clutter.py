@@ -42,7 +42,7 @@ from bench.execution.executor import ExecConfig
 from bench.graded_stats import bootstrap_interval
 from bench.objects.asset import build_object
 from bench.objects.sets import ObjectSpec
-from bench.policy import call_policy, load_policy
+from bench.policy import call_policy, load_policy, single_thread_torch
 from bench.provenance import package_versions
 from bench.results.runs import OBSERVATIONS_DIR, PER_OBJECT_MD, format_rate
 from bench.sim.clutter import (
@@ -57,9 +57,10 @@ from bench.sim.clutter import (
     place_objects,
     settled_clutter_scene,
 )
+from bench.sim.observation import save_observation
 from bench.sim.scene import UnsettledScene, in_view, settle_bodies
 from bench.sim.trial.clutter import ClutterTrialEnv
-from bench.sim.trial.config import TrialResult, choose_drop_point
+from bench.sim.trial.config import TrialResult
 from bench.stats import wilson_interval
 
 if TYPE_CHECKING:
@@ -99,11 +100,12 @@ def clutter_pool(specs: list[ObjectSpec], clutter: ClutterConfig) -> tuple[list[
     return pool, left_out
 
 
-def scene_units(cfg: RunConfig, specs: list[ObjectSpec]) -> list[SceneUnit]:
+def scene_units(seed: int, clutter: ClutterConfig, scenes: int, specs: list[ObjectSpec]) -> list[SceneUnit]:
+    """Scenes 0..scenes-1 of a run seeded `seed`: each one's settling seed and drawn objects."""
     by_id = {s.id: s for s in specs}
-    n = cfg.clutter.objects_per_scene
-    return [SceneUnit(i, clutter_seed(cfg.seed, i), [by_id[o] for o in draw_objects(list(by_id), n, cfg.seed, i)])
-            for i in range(cfg.scenes)]
+    n = clutter.objects_per_scene
+    return [SceneUnit(i, clutter_seed(seed, i), [by_id[o] for o in draw_objects(list(by_id), n, seed, i)])
+            for i in range(scenes)]
 
 
 def evaluate_attempt(env: ClutterTrialEnv, scene: ClutterScene, before: list[np.ndarray],
@@ -186,8 +188,6 @@ def play_scene(cfg: RunConfig, env: ClutterTrialEnv, scene: ClutterScene, model:
         env.reset(scene)
         obs = env.observe()
         if out is not None:
-            from bench.commands.run import save_observation
-
             save_observation(obs, out / OBSERVATIONS_DIR, f"scene_{unit.index:04d}_{k}")
         before = [p.copy() for p in scene.positions]  # body origins, as next_scene's
         seed = clutter_seed(unit.seed, k)
@@ -269,8 +269,6 @@ class ClutterJob:
         return {k: v for k, v in self.__dict__.items() if not k.startswith("_")}
 
     def setup(self) -> None:
-        from bench.commands.run import single_thread_torch
-
         self._policy = load_policy(self.cfg.policy, self.cfg.policy_options)
         single_thread_torch()
 
@@ -386,7 +384,7 @@ def run_clutter(cfg: RunConfig, specs: list[ObjectSpec], out: Path, config_doc: 
     if left_out:
         print(f"left out of the clutter scenes ({len(left_out)} of {len(specs)} objects, listed in summary.json): "
               + "; ".join(left_out.values()), file=sys.stderr)
-    units = scene_units(cfg, pool)
+    units = scene_units(cfg.seed, cfg.clutter, cfg.scenes, pool)
     policy = load_policy(cfg.policy, cfg.policy_options)
     folder = RunFolder(out, config_doc, identity, records=SCENES_FILE, extras="timings.jsonl")
     finished = folder.open()

@@ -153,11 +153,10 @@ def _identity(config: dict) -> dict:
 def generate_clutter(cfg: ClutterDatasetConfig, out: Path, execution: ExecConfig | None = None,
                      show_progress: bool = True) -> dict:
     from bench.engine.clutter import clutter_pool, scene_units
-    from bench.commands.run import RunConfig
 
     execution = execution or ExecConfig()
     pool, left_out = clutter_pool(resolve_set(cfg.objects, cfg.units), cfg.clutter)
-    units = scene_units(RunConfig(objects=cfg.objects, seed=cfg.seed, clutter=cfg.clutter, scenes=cfg.scenes), pool)
+    units = scene_units(cfg.seed, cfg.clutter, cfg.scenes, pool)
     out = Path(out).resolve()
     config_doc = {"kind": "clutter", **json.loads(json.dumps(asdict(cfg)))}
     folder = RunFolder(out, config_doc, _identity, records=SCENES_FILE, extras=TIMINGS_FILE)

@@ -9,6 +9,7 @@ import cv2
 import mujoco
 import numpy as np
 
+from bench.cache import write_atomic
 from bench.policy import Observation
 from bench.sim.appearance import apply_appearance
 from bench.sim.render import shared_renderer
@@ -99,3 +100,10 @@ def write_observation(obs: Observation, out_dir: Path, prefix: str, extra: dict,
         paths["xml"].write_text(xml)
     return list(paths.values())
 
+
+def save_observation(obs: Observation, folder: Path, name: str) -> None:
+    """The trial's observation as a JPEG (quality 90, ~6 KB at 320 px), for reports: they
+    draw the executed grasp on it without the simulator. Output only; trials never read it.
+    Written under a temporary name, so a killed worker never leaves half a file."""
+    write_atomic(folder / f"{name}.jpg", lambda tmp: cv2.imwrite(str(tmp), cv2.cvtColor(obs.rgb, cv2.COLOR_RGB2BGR),
+                                                                 [cv2.IMWRITE_JPEG_QUALITY, 90]))
