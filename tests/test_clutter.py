@@ -263,3 +263,14 @@ def test_compare_pairs_clutter_runs_and_refuses_a_single_object_run(tmp_path):
     drawn = list((tmp_path / "report" / "report_files").glob("run0_scene*.jpg"))
     assert len(drawn) == attempts  # every attempt drawn on the image it was planned on
     assert "data:image/jpeg;base64" in (tmp_path / "report" / "report.html").read_text()
+
+
+def test_a_packed_scene_passes_over_what_finds_no_room(shapes):
+    from bench.sim.clutter import ClutterConfig, packed_choice
+
+    # four 14 x 14 cm boxes at most fit a 30 cm square 1 cm apart, and only squared up: some are passed over
+    boxes = [shapes["wide_box_14x14x5"]] * 6
+    taken, passed = packed_choice(boxes, 5, ClutterConfig(kind="packed"), seed=3)
+    assert len(taken) <= 4 and passed and sorted(taken + passed) == list(range(len(taken) + len(passed)))
+    small = [shapes["cube_5"]] * 5
+    assert packed_choice(small, 5, ClutterConfig(kind="packed"), seed=3) == ([0, 1, 2, 3, 4], [])

@@ -33,15 +33,17 @@ def write_clutter_scene(set_name: str, kind: str, n: int, seed: int, index: int,
                         units: str | None = None, cfg: SceneConfig | None = None) -> list[Path]:
     """Scene `index` of a `bench run --scene KIND --objects-per-scene N --seed SEED`, settled and
     rendered without the robot; the JSON lists its objects and their poses."""
-    from bench.objects.asset import build_object
-    from bench.sim.clutter import ClutterConfig, build_clutter_model, clutter_seed, draw_objects, settled_clutter_scene
+    from bench.sim.clutter import ClutterConfig, build_clutter_model, clutter_seed, settled_clutter_scene
     from bench.sim.trial import TrialConfig
     from bench.sim.trial.clutter import ClutterTrialEnv
 
+    from bench.engine.clutter import clutter_pool, scene_units
+
     cfg = cfg or SceneConfig()
     clutter = ClutterConfig(kind=kind, objects_per_scene=n)
-    specs = {s.id: s for s in resolve_set(set_name, units)}
-    objs = [build_object(specs[i]) for i in draw_objects(list(specs), n, seed, index)]
+    pool, _, built = clutter_pool(resolve_set(set_name, units), clutter)  # the run's pool and draw
+    unit = scene_units(seed, clutter, index + 1, pool, built)[index]
+    objs = [built[s.id] for s in unit.specs]
     spec, model = build_clutter_model(objs, cfg)
     walled = build_clutter_model(objs, cfg, clutter)[1] if kind == "pile" else None
     scene = settled_clutter_scene(objs, clutter_seed(seed, index), cfg, clutter, model, walled)

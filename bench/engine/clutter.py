@@ -53,7 +53,9 @@ from bench.sim.clutter import (
     check_fits,
     clutter_seed,
     draw_objects,
+    draw_spares,
     geoms_of_objects,
+    packed_choice,
     place_objects,
     settled_clutter_scene,
 )
@@ -79,16 +81,19 @@ def attempt_cap(n_objects: int) -> int:
 
 @dataclass
 class SceneUnit:
-    """What a worker needs for one scene: its index, seed and drawn objects."""
+    """What a worker needs for one scene: its index, seed and drawn objects (and, for a packed
+    scene, the drawn objects passed over for lack of room)."""
     index: int
     seed: int
     specs: list[ObjectSpec] = field(default_factory=list)
+    passed_over: list[str] = field(default_factory=list)
 
 
-def clutter_pool(specs: list[ObjectSpec], clutter: ClutterConfig) -> tuple[list[ObjectSpec], dict[str, str]]:
-    """The objects a clutter scene may draw, and those left out with why: an object longer than
-    the workspace, or one that cannot be simulated at all (built here, from the caches)."""
-    pool, left_out = [], {}
+def clutter_pool(specs: list[ObjectSpec], clutter: ClutterConfig) -> tuple[list[ObjectSpec], dict[str, str], dict]:
+    """The objects a clutter scene may draw, those left out with why (an object longer than the
+    workspace, or one that cannot be simulated at all), and the built objects by id (built here,
+    from the caches)."""
+    pool, left_out, built = [], {}, {}
     for spec in specs:
         try:
             obj = build_object(spec)
@@ -97,15 +102,34 @@ def clutter_pool(specs: list[ObjectSpec], clutter: ClutterConfig) -> tuple[list[
             left_out[spec.id] = str(getattr(exc, "problem", exc))
             continue
         pool.append(spec)
-    return pool, left_out
+        built[spec.id] = obj
+    return pool, left_out, built
 
 
-def scene_units(seed: int, clutter: ClutterConfig, scenes: int, specs: list[ObjectSpec]) -> list[SceneUnit]:
-    """Scenes 0..scenes-1 of a run seeded `seed`: each one's settling seed and drawn objects."""
+def scene_units(seed: int, clutter: ClutterConfig, scenes: int, specs: list[ObjectSpec],
+                built: dict | None = None) -> list[SceneUnit]:
+    """Scenes 0..scenes-1 of a run seeded `seed`: each one's settling seed and drawn objects; a
+    packed scene's drawn objects that find no room give way to spares (bench.sim.clutter.packed_choice)."""
     by_id = {s.id: s for s in specs}
+    built = built or {}  # id -> SimObject already built (clutter_pool's)
     n = clutter.objects_per_scene
-    return [SceneUnit(i, clutter_seed(seed, i), [by_id[o] for o in draw_objects(list(by_id), n, seed, i)])
-            for i in range(scenes)]
+    units = []
+    for i in range(scenes):
+        drawn = draw_objects(list(by_id), n, seed, i)
+        if clutter.kind != "packed":
+            units.append(SceneUnit(i, clutter_seed(seed, i), [by_id[o] for o in drawn]))
+            continue
+        order = drawn + draw_spares(list(by_id), drawn, seed, i)
+        # packed_choice decides in order, so a longer list repeats a shorter one's decisions: build the
+        # spares only as far as they are needed
+        for upto in (len(drawn) + 2 * n, len(order)):
+            objs = [built[o] if o in built else build_object(by_id[o]) for o in order[:upto]]
+            taken, passed = packed_choice(objs, n, clutter, clutter_seed(seed, i))
+            if len(taken) == n:
+                break
+        units.append(SceneUnit(i, clutter_seed(seed, i), [by_id[order[k]] for k in taken],
+                               [order[k] for k in passed if order[k] in drawn]))
+    return units
 
 
 def evaluate_attempt(env: ClutterTrialEnv, scene: ClutterScene, before: list[np.ndarray],
@@ -159,6 +183,8 @@ def run_scene(cfg: RunConfig, unit: SceneUnit, policy, out: Path | None = None) 
     walled = build_clutter_model(objs, cfg.scene, cfg.clutter)[1] if cfg.clutter.kind == "pile" else None
     ids = [o.spec.id for o in objs]
     base = {"scene": unit.index, "scene_seed": unit.seed, "objects": ids, "policy": cfg.policy, "robot": cfg.robot}
+    if unit.passed_over:
+        base["passed_over"] = unit.passed_over
     try:
         scene = settled_clutter_scene(objs, unit.seed, cfg.scene, cfg.clutter, model, walled)
     except UnsettledScene as exc:
@@ -380,11 +406,11 @@ def run_clutter(cfg: RunConfig, specs: list[ObjectSpec], out: Path, config_doc: 
     if cfg.graded is not None or cfg.trial.replan_hz > 0 or cfg.trial.nudge != "none":
         raise BenchError("--repeats, --friction-grade, --replan-hz and --nudge apply to single-object scenes only "
                          "(--scene single)")
-    pool, left_out = clutter_pool(specs, cfg.clutter)
+    pool, left_out, built = clutter_pool(specs, cfg.clutter)
     if left_out:
         print(f"left out of the clutter scenes ({len(left_out)} of {len(specs)} objects, listed in summary.json): "
               + "; ".join(left_out.values()), file=sys.stderr)
-    units = scene_units(cfg.seed, cfg.clutter, cfg.scenes, pool)
+    units = scene_units(cfg.seed, cfg.clutter, cfg.scenes, pool, built)
     policy = load_policy(cfg.policy, cfg.policy_options)
     folder = RunFolder(out, config_doc, identity, records=SCENES_FILE, extras="timings.jsonl")
     finished = folder.open()

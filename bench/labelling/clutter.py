@@ -155,8 +155,8 @@ def generate_clutter(cfg: ClutterDatasetConfig, out: Path, execution: ExecConfig
     from bench.engine.clutter import clutter_pool, scene_units
 
     execution = execution or ExecConfig()
-    pool, left_out = clutter_pool(resolve_set(cfg.objects, cfg.units), cfg.clutter)
-    units = scene_units(cfg.seed, cfg.clutter, cfg.scenes, pool)
+    pool, left_out, built = clutter_pool(resolve_set(cfg.objects, cfg.units), cfg.clutter)
+    units = scene_units(cfg.seed, cfg.clutter, cfg.scenes, pool, built)
     out = Path(out).resolve()
     config_doc = {"kind": "clutter", **json.loads(json.dumps(asdict(cfg)))}
     folder = RunFolder(out, config_doc, _identity, records=SCENES_FILE, extras=TIMINGS_FILE)

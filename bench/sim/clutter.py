@@ -10,6 +10,9 @@ objects are drawn from the set by `draw_objects` (seeded), then
 - `packed`: placed upright (each mesh in its own frame, z up) at a random yaw and a random spot
   of the workspace, no two footprints (the convex outline seen from above) closer than
   `packed_gap` and every footprint inside the workspace, lowered onto the table and settled.
+  Five YCB objects often do not fit a 30 cm square (the plate, the skillet lid, the bowl): a drawn
+  object that finds no room among the others is passed over for the next of the set's spares, in
+  a seeded order (`packed_choice`; the scene's record lists what was passed over).
 Every object must come to rest (the single-object scene's rest test, on each body) inside the
 camera's view and on the table; otherwise the scene is dropped again from the next draw of the
 seed, and after `max_drop_attempts` it is an UnsettledScene (reported and skipped).
@@ -77,6 +80,41 @@ def draw_objects(ids: list[str], n: int, seed: int, scene: int) -> list[str]:
     digest = hashlib.sha256(f"{seed}|clutter|{scene}".encode()).digest()
     rng = np.random.default_rng(int.from_bytes(digest[:8], "little"))
     return [pool[i] for i in rng.choice(len(pool), size=n, replace=False)]
+
+
+def draw_spares(ids: list[str], drawn: list[str], seed: int, scene: int) -> list[str]:
+    """The set's other ids in a seeded order (sha256(seed|spares|scene)): what a packed scene takes,
+    in turn, in place of a drawn object that finds no room (packed_choice)."""
+    rest = [i for i in sorted(ids) if i not in set(drawn)]
+    digest = hashlib.sha256(f"{seed}|spares|{scene}".encode()).digest()
+    rng = np.random.default_rng(int.from_bytes(digest[:8], "little"))
+    return [rest[i] for i in rng.permutation(len(rest))]
+
+
+def packed_choice(candidates: list[SimObject], n: int, clutter: ClutterConfig, seed: int) -> tuple[list[int], list[int]]:
+    """Which `n` of `candidates` (the drawn objects, then the spares, in order) a packed scene holds:
+    each in turn is placed among those already taken (the largest first is not possible here: the
+    order is the draw's), and one that finds no room in `placement_tries` is passed over. Returns
+    (taken, passed over) as indices into `candidates`; fewer than `n` taken when the spares run out."""
+    rng = np.random.default_rng(seed)
+    half_ws = clutter.workspace / 2
+    placed: list[np.ndarray] = []
+    taken, passed = [], []
+    for k, obj in enumerate(candidates):
+        if len(taken) == n:
+            break
+        outline0 = _footprint(obj)
+        for _ in range(clutter.placement_tries):
+            yaw = float(rng.uniform(-np.pi, np.pi))
+            xy = rng.uniform(-half_ws, half_ws, size=2)
+            outline = _turned(outline0, xy, yaw)
+            if np.abs(outline).max() <= half_ws and not any(_overlap(outline, c, clutter.packed_gap) for c in placed):
+                placed.append(outline)
+                taken.append(k)
+                break
+        else:
+            passed.append(k)
+    return taken, passed
 
 
 def clutter_seed(seed: int, scene: int) -> int:
@@ -242,16 +280,17 @@ def _turned(outline: np.ndarray, xy: np.ndarray, yaw: float) -> np.ndarray:
 
 
 def _overlap(a: np.ndarray, b: np.ndarray, gap: float) -> bool:
-    """Whether two convex footprints (corner arrays) come closer than `gap` along some axis of
-    either (the separating-axis test)."""
+    """Whether two convex footprints (corner arrays) come closer than `gap` along every axis of
+    either (the separating-axis test, all axes at once)."""
+    normals = []
     for poly in (a, b):
-        for k in range(len(poly)):
-            edge = poly[(k + 1) % len(poly)] - poly[k]
-            axis = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)
-            pa, pb = a @ axis, b @ axis
-            if pa.max() + gap <= pb.min() or pb.max() + gap <= pa.min():
-                return False
-    return True
+        edges = np.roll(poly, -1, axis=0) - poly
+        n = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
+        normals.append(n / np.linalg.norm(n, axis=1, keepdims=True))
+    axes = np.concatenate(normals)
+    pa, pb = a @ axes.T, b @ axes.T  # (vertices, axes)
+    separated = (pa.max(axis=0) + gap <= pb.min(axis=0)) | (pb.max(axis=0) + gap <= pa.min(axis=0))
+    return not bool(separated.any())
 
 
 def _packed_start(objs: list[SimObject], rng: np.random.Generator, clutter: ClutterConfig,
