@@ -44,6 +44,7 @@ from bench.objects.asset import build_object
 from bench.objects.sets import ObjectSpec
 from bench.policy import call_policy, load_policy, single_thread_torch
 from bench.provenance import package_versions
+from bench.results.clutter import SCENES_FILE  # one line per scene, its attempts inside
 from bench.results.runs import OBSERVATIONS_DIR, PER_OBJECT_MD, format_rate
 from bench.sim.clutter import (
     BodyHandles,
@@ -68,7 +69,6 @@ from bench.stats import wilson_interval
 if TYPE_CHECKING:
     from bench.commands.run import RunConfig
 
-SCENES_FILE = "scenes.jsonl"  # one line per scene, its attempts inside
 ATTEMPTS_FILE = "attempts.jsonl"  # one line per attempt (written at the end, from scenes.jsonl)
 MAX_CONSECUTIVE_FAILURES = 2  # VGN's clutter-removal rule
 CLUTTER_REASONS = ("double_pick",)  # an attempt's reasons beyond the single-object trial's
@@ -132,8 +132,7 @@ def scene_units(seed: int, clutter: ClutterConfig, scenes: int, specs: list[Obje
     return units
 
 
-def evaluate_attempt(env: ClutterTrialEnv, scene: ClutterScene, before: list[np.ndarray],
-                     cfg: RunConfig) -> dict:
+def evaluate_attempt(env: ClutterTrialEnv, scene: ClutterScene, cfg: RunConfig) -> dict:
     """Where every present object ended (module docstring, 3): cleared, knocked off, lifted."""
     tc, half = cfg.trial, cfg.scene.table_half_size
     lifted = [i for i, h in enumerate(env.lift_heights) if h >= tc.min_lift and scene.present[i]]
@@ -222,7 +221,7 @@ def play_scene(cfg: RunConfig, env: ClutterTrialEnv, scene: ClutterScene, model:
             result = TrialResult(False, "policy_error", detail=plan.error)
         else:
             result = env.execute(plan.grasps, obs)
-        fate = evaluate_attempt(env, scene, before, cfg) if result.reason not in ("policy_error", "no_grasp",
+        fate = evaluate_attempt(env, scene, cfg) if result.reason not in ("policy_error", "no_grasp",
                                                                                    "unreachable") else \
             {"cleared": [], "knocked": [], "lifted": []}
         cleared, knocked = fate["cleared"], fate["knocked"]

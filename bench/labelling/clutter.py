@@ -106,8 +106,7 @@ def label_scene(cfg: ClutterDatasetConfig, index: int, specs: list, out: Path) -
     name = scene_name(cfg, index)
     folder = out / name
     folder.mkdir(parents=True, exist_ok=True)
-    obs_plain = obs  # instance ids stay out of the files: Jacquard's layout has one mask
-    write_image(folder / f"0_{name}", obs_plain, lines, rows)
+    write_image(folder / f"0_{name}", obs, lines, rows)  # instance ids stay out: Jacquard's layout has one mask
     return {"object": name, "folder": name, "image": f"0_{name}", "pose": 0, "scene": index, "scene_seed": seed,
             "objects": cfg.objects, "scene_objects": scene.ids, "object_poses": scene.poses(),
             "K": obs.K.tolist(), "cam_pose": obs.cam_pose.tolist(), "candidates": len(rows),

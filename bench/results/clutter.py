@@ -13,7 +13,7 @@ from bench.graded_stats import sign_flip_test
 from bench.results.runs import CONFIG_FILE, is_crashed, read_json, read_trials
 from bench.stats import mcnemar_exact
 
-SCENES_FILE = "scenes.jsonl"  # bench.engine.clutter.SCENES_FILE (not imported: the engine loads MuJoCo)
+SCENES_FILE = "scenes.jsonl"  # a clutter run's records: one line per scene, its attempts inside (bench.engine.clutter)
 
 
 def is_clutter_run(folder: Path) -> bool:

@@ -23,7 +23,7 @@ import numpy as np
 from bench.objects.asset import SimObject
 from bench.policy import Observation
 from bench.provenance import object_hash
-from bench.sim.clutter import ClutterScene, build_clutter_model, clutter_spec, object_body, place_objects
+from bench.sim.clutter import BodyHandles, ClutterScene, build_clutter_model, clutter_spec, object_body, place_objects
 from bench.sim.observation import observe
 from bench.sim.scene import SceneConfig
 from bench.sim.trial.config import TrialConfig
@@ -70,11 +70,10 @@ class ClutterTrialEnv(TrialEnv):
         self.drive.open_fully(self.data)
         self.data.ctrl[self.grip.actuator] = 0.0
         self.data.qpos[list(self.grip.finger_qpos)] = self.cfg.gripper.max_opening / 2
-        place_objects(self.model, self.data, scene, _handles(self.object_bodies, self.object_adrs, self.model),
-                      self.object_geoms)
+        place_objects(self.model, self.data, scene, BodyHandles.of(self.model, len(self.objs)), self.object_geoms)
         mujoco.mj_resetData(self._alone_model, self._alone)
-        place_objects(self._alone_model, self._alone, scene,
-                      _handles(self._alone_bodies, self._alone_adrs, self._alone_model), self._alone_geoms)
+        place_objects(self._alone_model, self._alone, scene, BodyHandles.of(self._alone_model, len(self.objs)),
+                      self._alone_geoms)
         self.scene = scene
         self.sim_time = 0.0
         self._max_pen = 0.0
@@ -148,10 +147,3 @@ class ClutterTrialEnv(TrialEnv):
                     self.first_touch = inst
                     return
 
-
-def _handles(bodies: list[int], adrs: list[int], model: mujoco.MjModel):
-    from bench.sim.clutter import BodyHandles
-
-    dofs = [int(model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"{object_body(i)}_free")])
-            for i in range(len(bodies))]
-    return BodyHandles(bodies, adrs, dofs)
