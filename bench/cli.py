@@ -147,6 +147,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--limit", type=int, default=0, help="only the first N objects")
     add_execution(p)
     p.add_argument("--candidates", type=int, default=100, help="grasp candidates per image")
+    p.add_argument("--jaw-sizes", default=None, metavar="M,M,...",
+                   help="the jaw widths (metres) a positive is retested with, a grasps.txt line per width that "
+                        "holds; default Jacquard's five (0.01,0.02,0.03,0.04,0.06)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--rerender", default="", metavar="SRC",
                    help="re-render the labelled data set SRC through --camera and --appearance instead of labelling: "

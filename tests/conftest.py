@@ -34,7 +34,9 @@ def shapes_dataset(tmp_path_factory):
 
     from bench.labelling.generate import DatasetConfig, generate
 
-    cfg = DatasetConfig(objects="shapes", scenes_per_object=1, sampler=replace(DatasetConfig().sampler, candidates=8))
+    # two jaw sizes, not Jacquard's five: the retests of every positive were four fifths of its cost
+    cfg = DatasetConfig(objects="shapes", scenes_per_object=1, sampler=replace(DatasetConfig().sampler, candidates=8),
+                        jaw_sizes=(0.02, 0.06))
     if not os.environ.get("PYTEST_XDIST_WORKER"):
         out = tmp_path_factory.mktemp("shapes_dataset")
         generate(cfg, out, show_progress=False)

@@ -19,8 +19,9 @@ from bench.data.splits import make_splits
 from bench.labelling.generate import DatasetConfig, generate
 from bench.measure.replay import replay
 
+# two jaw sizes (the default width and one other): every retest path, at two fifths of the five sizes' cost
 SMALL = DatasetConfig(objects="shapes", scenes_per_object=2, limit=3,
-                      sampler=replace(DatasetConfig().sampler, candidates=8))
+                      sampler=replace(DatasetConfig().sampler, candidates=8), jaw_sizes=(0.02, 0.06))
 
 
 @pytest.fixture(scope="module")
@@ -46,6 +47,7 @@ def test_layout_follows_jacquard(dataset):
         assert all(c["success"] or c["reason"] for c in cands)  # every negative has its reason
         lines = read_grasps_txt(f"{prefix}_grasps.txt")
         assert len(lines) == sum(len(c["working_jaws_m"]) for c in cands) == r["grasp_lines"]
+        assert {j for c in cands for j in c["working_jaws_m"]} <= set(SMALL.jaw_sizes)
     meta = json.loads((dataset / "dataset.json").read_text())
     assert meta["seed"] == 0 and meta["config"]["objects"] == "shapes"
     assert meta["positives"] > 0 and meta["candidates"] - meta["positives"] > 0  # both kinds kept
@@ -95,6 +97,15 @@ def test_an_object_set_is_checked_for_framing_before_labelling(capsys):
     assert main(["--objects", "shapes", "--limit", "2", "--scenes", "1"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["all"] == {"whole": 2, "cut": 0, "out_of_view": 0} and doc["left_out"] == {}
+
+
+@pytest.mark.parametrize("sizes", ["0.02,x", "0.02,0.02", "0,0.06"])
+def test_bad_jaw_sizes_are_one_error_line(sizes, tmp_path, capsys):
+    from bench.cli import main
+
+    assert main(["dataset", "--objects", "shapes", "--jaw-sizes", sizes, "--out", str(tmp_path / "ds")]) == 2
+    err = capsys.readouterr().err
+    assert f"--jaw-sizes {sizes}" in err and "Traceback" not in err and not (tmp_path / "ds").exists()
 
 
 def test_object_wise_split_never_leaks():
@@ -160,7 +171,7 @@ def _tree(root: Path) -> dict[str, bytes]:
 
 def test_resume_after_a_kill_gives_the_same_files(dataset, tmp_path):
     cmd = [sys.executable, "-m", "bench", "dataset", "--objects", "shapes", "--scenes-per-object", "2", "--limit", "3",
-           "--candidates", "8", "--workers", "2", "--out", str(tmp_path / "killed")]
+           "--candidates", "8", "--jaw-sizes", "0.02,0.06", "--workers", "2", "--out", str(tmp_path / "killed")]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     scenes = tmp_path / "killed" / "scenes.jsonl"
     deadline = time.time() + 120

@@ -28,11 +28,24 @@ def main(args: argparse.Namespace) -> int:
     base = DatasetConfig()
     cfg = DatasetConfig(objects=args.objects, units=args.units, scenes_per_object=args.scenes_per_object,
                         seed=args.seed, limit=args.limit, sampler=replace(base.sampler, candidates=args.candidates),
-                        scene=scene_config(args), stereo=stereo)
+                        scene=scene_config(args), jaw_sizes=jaw_sizes(args.jaw_sizes, base.jaw_sizes), stereo=stereo)
     result = generate(cfg, Path(args.out), execution=execution_config(args))
     print(json.dumps({k: v for k, v in result.items() if k not in ("config", "versions")}, indent=1))
     return crash_exit(result["crashed"], result["images"] + result["crashed"], "images",
                       f'the "crashed" lines of {Path(args.out) / SCENES_FILE}')
+
+
+def jaw_sizes(text: str | None, default: tuple[float, ...]) -> tuple[float, ...]:
+    """--jaw-sizes 0.02,0.06: the retest widths in metres, in the order given (each distinct, above zero)."""
+    if text is None:
+        return default
+    try:
+        sizes = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise BenchError(f"--jaw-sizes {text}: give jaw widths in metres separated by commas, e.g. 0.02,0.06") from None
+    if not all(s > 0 for s in sizes) or len(set(sizes)) != len(sizes):
+        raise BenchError(f"--jaw-sizes {text}: each width must be above zero and given once")
+    return sizes
 
 
 def _rerender(args: argparse.Namespace, stereo=None) -> int:
@@ -48,7 +61,7 @@ def _rerender(args: argparse.Namespace, stereo=None) -> int:
     labelling = {"--objects": args.objects != base.objects, "--units": args.units is not None,
                  "--scenes-per-object": args.scenes_per_object != base.scenes_per_object,
                  "--seed": args.seed != base.seed, "--limit": args.limit != base.limit,
-                 "--candidates": args.candidates != base.sampler.candidates}
+                 "--candidates": args.candidates != base.sampler.candidates, "--jaw-sizes": args.jaw_sizes is not None}
     given = [flag for flag, differs in labelling.items() if differs]
     if given:
         raise BenchError(f"--rerender carries SRC's objects, scenes and labels as they are: drop {', '.join(given)}")
@@ -79,7 +92,7 @@ def _clutter(args: argparse.Namespace, stereo=None) -> int:
     cfg = ClutterDatasetConfig(objects=objects, units=args.units, clutter=ClutterConfig(kind=args.scene, objects_per_scene=n),
                                scenes=args.scenes if args.scenes is not None else base.scenes, seed=args.seed,
                                sampler=replace(base.sampler, candidates=args.candidates), scene=scene_config(args),
-                               stereo=stereo)
+                               jaw_sizes=jaw_sizes(args.jaw_sizes, base.jaw_sizes), stereo=stereo)
     result = generate_clutter(cfg, Path(args.out), execution=execution_config(args))
     print(json.dumps({k: v for k, v in result.items() if k not in ("config", "versions")}, indent=1))
     return crash_exit(result["crashed"], result["images"] + result["crashed"], "images",
