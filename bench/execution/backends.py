@@ -12,6 +12,7 @@ for all of them.
 from __future__ import annotations
 
 import ctypes
+import gc
 import multiprocessing as mp
 import os
 import signal
@@ -56,28 +57,43 @@ def ask_parent(payload: Any) -> Any:
 def _trim_heap() -> None:
     """Give the memory freed by the last object's models back to the OS (glibc's
     malloc_trim): without it, a worker's resident memory grew by half over 2,000 trials,
-    from heap fragmentation. (gc.collect() here as well gained little and costs 90 ms with
-    torch loaded.)"""
+    from heap fragmentation. A worker process collects its garbage cycles first (WorkerCore)."""
     try:
         ctypes.CDLL("libc.so.6").malloc_trim(0)
     except (OSError, AttributeError):
         pass
 
 
+def release_memory(collect: bool) -> None:
+    """Between two objects: the last one's memory back to the OS. `collect`: first collect the
+    garbage cycles, where the last object's meshes sit (trimesh's caches point back at their
+    mesh); left to the collector's own schedule they kept 30-90 MB of dead objects in a worker,
+    most of its memory "growth" over a run."""
+    if collect:
+        gc.collect()
+    _trim_heap()
+
+
 class WorkerCore:
     """The worker's side: the job set up once, the current object's context kept across its units."""
 
-    def __init__(self, job: Job) -> None:
+    def __init__(self, job: Job, own_process: bool = False) -> None:
         self.job = job
         job.setup()
         self._key: str | None = None
         self._ctx: Any = None
+        # A worker process (not the user's own process, whose garbage this would keep forever):
+        # what the set-up made (modules, the policy, torch) lives as long as the worker, so the
+        # collector stops scanning it, and a full collection at each object costs ~0.4 ms, not ~100.
+        self._collect = own_process
+        if own_process:
+            gc.freeze()
 
     def run(self, task: Task, unit: Hashable) -> Outcome:
         try:
             if task.key != self._key:
                 self._key, self._ctx = None, None
-                _trim_heap()
+                release_memory(collect=self._collect)
                 self._ctx = self.job.open(task)
                 self._key = task.key
             return Outcome("ok", result=self.job.run(self._ctx, task, unit))
@@ -157,7 +173,7 @@ def _process_main(conn: Connection, job: Job) -> None:
 
     _ASK_PARENT = ask
     try:
-        core = WorkerCore(job)
+        core = WorkerCore(job, own_process=True)
     except Exception as exc:
         conn.send(Outcome("fatal", _short_error(exc)))
         return
@@ -389,7 +405,7 @@ class RayBackend:
 
 class _RayActor:
     def __init__(self, job: Job) -> None:
-        self.core = WorkerCore(job)
+        self.core = WorkerCore(job, own_process=True)
 
     def ready(self) -> bool:
         return True

@@ -327,17 +327,21 @@ def memory_growth(trials: int, workers: int) -> dict:
 def _churn(n_objects: int, passes: int) -> list[float]:
     """In a fresh process: build, compile, settle and render the first n YCB objects, one
     after another and `passes` times over, as a worker meets objects; RSS after each pass."""
+    import gc
+
     from bench.engine.benchmark import resident_mb
-    from bench.execution.backends import _trim_heap
+    from bench.execution.backends import release_memory
     from bench.objects.sets import resolve_set
     from bench.sim.object_sim import ObjectSim
     from bench.sim.scene import SceneConfig, UnsettledScene, scene_seed
     from bench.sim.trial import TrialConfig
 
     cfg, out = SceneConfig(), []
+    gc.freeze()  # as a worker process does after its set-up (WorkerCore)
     for _ in range(passes):
         for spec in resolve_set("ycb")[:n_objects]:
-            _trim_heap()  # as a worker does between objects
+            sim = None  # noqa: F841 - the last object is let go before the next is built, as in a worker
+            release_memory(collect=True)  # as a worker does between objects
             sim = ObjectSim.open(spec, cfg, TrialConfig(robot="floating"))
             for k in range(5):
                 try:
