@@ -40,7 +40,7 @@ def test_pool_objects_are_sized_so_that_their_middle_extent_fits_the_gripper():
 def test_complexity_rises_with_the_level():
     def mean_complexity(level: int) -> float:
         return float(np.mean([shape_complexity(build_object(ObjectSpec(
-            "graded-pool", f"graded_{level}_{i:03d}", f"graded:graded_{level}_{i:03d}", units="graspable")).mesh)
+            "graded-pool", f"graded_{level}_{i:03d}", f"graded:graded_{level}_{i:03d}", units="graspable")).mesh.to_trimesh())
             for i in range(3)]))
 
     assert mean_complexity(0) < mean_complexity(6) - 0.1

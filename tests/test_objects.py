@@ -179,3 +179,35 @@ def test_a_textured_obj_loads(tmp_path):
     cv2.imwrite(str(tmp_path / "skin.png"), np.full((8, 8, 3), 128, np.uint8))
     obj = build_object(ObjectSpec("dir", "box.obj", str(tmp_path / "box.obj")))
     np.testing.assert_allclose(np.sort(obj.extents), [0.05, 0.06, 0.07], atol=1e-9)
+
+
+def test_a_prepared_object_is_read_back_exactly_and_needs_no_trimesh(tmp_path, monkeypatch):
+    import json
+    import subprocess
+    import sys
+
+    monkeypatch.setenv("GRASPBENCH_CACHE", str(tmp_path / "cache"))
+    path = tmp_path / "ell.stl"
+    parts = [trimesh.creation.box(extents=(0.1, 0.02, 0.02)), trimesh.creation.box(extents=(0.02, 0.1, 0.02))]
+    parts[1].apply_translation((0.04, 0.04, 0))
+    trimesh.util.concatenate(parts).export(path)
+    spec = ObjectSpec("dir", "ell.stl", str(path))
+    monkeypatch.setenv("GRASPBENCH_PREPARED_CACHE", "off")
+    reference = build_object(spec, shipped=None)
+    monkeypatch.delenv("GRASPBENCH_PREPARED_CACHE")
+    missed, hit = build_object(spec, shipped=None), build_object(spec, shipped=None)
+    assert list((tmp_path / "cache" / "prepared").rglob("*.npz"))
+    for obj in (missed, hit):
+        assert np.array_equal(obj.mesh.vertices, reference.mesh.vertices)
+        assert np.array_equal(obj.mesh.faces, reference.mesh.faces)
+        assert obj.mass == reference.mass and obj.scale == reference.scale and obj.repairs == reference.repairs
+        assert np.array_equal(obj.extents, reference.mesh.to_trimesh().extents)
+    # another process meeting it again never imports trimesh (nor scipy.spatial or networkx with it)
+    code = ("import sys; from bench.objects.asset import build_object; from bench.objects.sets import ObjectSpec; "
+            f"o = build_object(ObjectSpec('dir', 'ell.stl', {str(path)!r}), shipped=None); "
+            "print(json.dumps([o.mass.mass, 'trimesh.base' in sys.modules]))")
+    out = subprocess.run([sys.executable, "-c", "import json; " + code], capture_output=True, text=True, check=True)
+    assert json.loads(out.stdout) == [reference.mass.mass, False]
+    # the file's bytes are in the key: an edited mesh is prepared again, not read stale
+    trimesh.creation.box(extents=(0.05, 0.05, 0.05)).export(path)
+    np.testing.assert_allclose(build_object(spec, shipped=None).extents, [0.05, 0.05, 0.05], atol=1e-9)

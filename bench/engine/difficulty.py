@@ -63,7 +63,7 @@ def measure_difficulty(cfg: DifficultyConfig, out: Path, execution: ExecConfig |
             continue  # rejected or never settled: the labels' scenes.jsonl says why
         tried = sum(int(r["candidates"]) for r in images)
         held = sum(int(r["positives"]) for r in images)
-        rows.append({"id": spec.id, "complexity": round(shape_complexity(build_object(spec).mesh, spec.id), 4),
+        rows.append({"id": spec.id, "complexity": round(shape_complexity(build_object(spec).mesh.to_trimesh(), spec.id), 4),
                      "success_share": round(held / tried, 4) if tried else 0.0, "successes": held,
                      "candidates": tried, "poses": len(images)})
     path = Path(out) / DIFFICULTY_FILE

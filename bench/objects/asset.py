@@ -7,13 +7,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
 from bench.errors import MeshError
+from bench.lazy_import import lazy_import
 from bench.objects.decompose import DecompConfig, Decomposition, decompose
 from bench.objects.graded_family import graded_pieces
 from bench.objects.household import KINDS as HOUSEHOLD_KINDS
 from bench.objects.household import household_pieces
+from bench.objects.mesh_arrays import MeshArrays
 from bench.objects.mesh_cache import load_mesh_cached
 from bench.objects.normalize import (
     SIZING_PROFILES,
@@ -23,8 +24,11 @@ from bench.objects.normalize import (
     mass_properties,
     unitless_scale,
 )
+from bench.objects.prepared import PreparedObject, prepared_object
 from bench.objects.sets import ObjectSpec
 from bench.objects.shapes import SHAPES
+
+trimesh = lazy_import("trimesh")  # only the cold path (an object not prepared before) needs it
 
 # Decompositions of the default set, produced by `make assets` (bench assets).
 SHIPPED_DECOMPOSITIONS = Path(__file__).resolve().parents[2] / "assets" / "decompositions"
@@ -33,7 +37,7 @@ SHIPPED_DECOMPOSITIONS = Path(__file__).resolve().parents[2] / "assets" / "decom
 @dataclass
 class SimObject:
     spec: ObjectSpec
-    mesh: trimesh.Trimesh  # visual mesh, metres, bounding-box centre at the origin
+    mesh: MeshArrays  # visual mesh, metres, bounding-box centre at the origin
     hulls: list[np.ndarray]  # collision hull vertices in the same frame
     mass: MassProperties
     scale: float
@@ -110,6 +114,22 @@ def prepare_mesh(spec: ObjectSpec, ncfg: NormalizeConfig):
     return mesh, pieces, repairs, scale
 
 
+def _prepare(spec: ObjectSpec, ncfg: NormalizeConfig) -> PreparedObject:
+    """Load, validate, normalise and weigh (trimesh's part of build_object)."""
+    try:
+        mesh, pieces, repairs, scale = prepare_mesh(spec, ncfg)
+    except MeshError:
+        raise
+    except Exception as exc:  # a mesh that breaks a library: still one line naming the file
+        raise MeshError(spec.source, f"cannot process mesh ({type(exc).__name__}: {exc})".splitlines()[0]) from None
+    try:
+        mass = mass_properties(mesh, ncfg, spec.mass, spec.mass_source or "declared")
+    except Exception as exc:
+        raise MeshError(spec.source, f"cannot compute mass properties ({exc})") from None
+    piece_vertices = [np.asarray(p.vertices) for p in pieces] if pieces else None
+    return PreparedObject(MeshArrays.of(mesh), piece_vertices, repairs, scale, mass)
+
+
 def build_object(
     spec: ObjectSpec,
     ncfg: NormalizeConfig | None = None,
@@ -119,22 +139,12 @@ def build_object(
     """Load, validate, normalise and decompose one object. Raises MeshError on bad input."""
     ncfg = ncfg or NormalizeConfig()
     dcfg = dcfg or DecompConfig()
-    try:
-        mesh, pieces, repairs, scale = prepare_mesh(spec, ncfg)
-    except MeshError:
-        raise
-    except Exception as exc:  # a mesh that breaks a library: still one line naming the file
-        raise MeshError(spec.source, f"cannot process mesh ({type(exc).__name__}: {exc})".splitlines()[0]) from None
-    if pieces:
-        hulls = [np.asarray(p.vertices) for p in pieces]
-        dec, source = Decomposition(hulls=hulls, method="pieces"), "file"
+    prepared = prepared_object(spec, ncfg, _prepare)
+    if prepared.piece_vertices:
+        dec, source = Decomposition(hulls=list(prepared.piece_vertices), method="pieces"), "file"
     else:
-        dec, source = decompose(mesh, dcfg, shipped, label=spec.source)
-    try:
-        mass = mass_properties(mesh, ncfg, spec.mass, spec.mass_source or "declared")
-    except Exception as exc:
-        raise MeshError(spec.source, f"cannot compute mass properties ({exc})") from None
+        dec, source = decompose(prepared.mesh, dcfg, shipped, label=spec.source)
     return SimObject(
-        spec=spec, mesh=mesh, hulls=dec.hulls, mass=mass, scale=scale,
-        decomposition=dec.method, decomposition_source=source, repairs=repairs, note=dec.note,
+        spec=spec, mesh=prepared.mesh, hulls=dec.hulls, mass=prepared.mass, scale=prepared.scale,
+        decomposition=dec.method, decomposition_source=source, repairs=prepared.repairs, note=dec.note,
     )

@@ -27,10 +27,13 @@ from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
-import trimesh
 from tqdm import tqdm
 
 from bench.cache import cache_root, entry_lock, load_entry, warn, write_atomic, write_entry
+from bench.lazy_import import lazy_import
+from bench.objects.mesh_arrays import MeshArrays
+
+trimesh = lazy_import("trimesh")  # the fallback hull only
 
 CHILD = Path(__file__).with_name("coacd_child.py")
 
@@ -66,7 +69,7 @@ def cache_dir() -> Path:
     return cache_root() / "coacd"
 
 
-def cache_key(mesh: trimesh.Trimesh, cfg: DecompConfig) -> str:
+def cache_key(mesh: MeshArrays, cfg: DecompConfig) -> str:
     h = hashlib.sha256()
     h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
     h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
@@ -106,7 +109,7 @@ def load_hulls(path: Path) -> Decomposition:
     return hulls_from_bytes(Path(path).read_bytes())
 
 
-def run_coacd(mesh: trimesh.Trimesh, cfg: DecompConfig) -> Decomposition:
+def run_coacd(mesh: MeshArrays, cfg: DecompConfig) -> Decomposition:
     """CoACD's hulls for `mesh`, or its convex hull when CoACD fails or runs past the timeout."""
     with tempfile.TemporaryDirectory(prefix="graspbench-coacd-") as tmp:
         work = Path(tmp)
@@ -129,8 +132,9 @@ def run_coacd(mesh: trimesh.Trimesh, cfg: DecompConfig) -> Decomposition:
     return Decomposition(hulls=hulls, method="coacd")
 
 
-def convex_hull_fallback(mesh: trimesh.Trimesh, note: str) -> Decomposition:
-    return Decomposition(hulls=[np.asarray(mesh.convex_hull.vertices)], method="convex_hull_fallback", note=note)
+def convex_hull_fallback(mesh: MeshArrays, note: str) -> Decomposition:
+    hull = trimesh.Trimesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), process=False).convex_hull
+    return Decomposition(hulls=[np.asarray(hull.vertices)], method="convex_hull_fallback", note=note)
 
 
 def _shipped(shipped: Path | None, key: str) -> Decomposition | None:
@@ -148,7 +152,7 @@ def _cached(path: Path, key: str) -> Decomposition | None:
     return load_entry(path, key, hulls_from_bytes, "a decomposition")
 
 
-def decompose(mesh: trimesh.Trimesh, cfg: DecompConfig, shipped: Path | None = None,
+def decompose(mesh: MeshArrays, cfg: DecompConfig, shipped: Path | None = None,
               label: str = "") -> tuple[Decomposition, str]:
     """Hulls for `mesh`, and where they came from ("shipped", "cache" or "computed")."""
     key = cache_key(mesh, cfg)

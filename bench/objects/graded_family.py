@@ -25,9 +25,11 @@ from __future__ import annotations
 import hashlib
 
 import numpy as np
-import trimesh
 
+from bench.lazy_import import lazy_import
 from bench.objects.pieces import box_piece, convex_piece, frustum_piece, ring_pieces
+
+trimesh = lazy_import("trimesh")  # imported at first use: a prepared object needs none of it
 
 LEVELS = 7  # 0 (a body alone) to 6 (six features)
 PER_LEVEL = 100  # ids graded_<level>_000..099 are valid shapes

@@ -26,9 +26,11 @@ from __future__ import annotations
 import hashlib
 
 import numpy as np
-import trimesh
 
+from bench.lazy_import import lazy_import
 from bench.objects.pieces import box_piece, convex_piece, frustum_piece, ring_pieces
+
+trimesh = lazy_import("trimesh")  # imported at first use: a prepared object needs none of it
 
 KINDS = ("box", "can", "bottle", "mug", "bowl", "tool")
 PER_KIND = 50  # objects of each kind in the set

@@ -15,10 +15,12 @@ import json
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
 from bench.cache import cache_enabled, cache_root, code_digest, load_entry, write_entry
+from bench.lazy_import import lazy_import
 from bench.objects.mesh_io import LoadedMesh, load_mesh
+
+trimesh = lazy_import("trimesh")  # imported at first use: a prepared object needs none of it
 
 
 def _pack(loaded: LoadedMesh) -> dict[str, np.ndarray]:

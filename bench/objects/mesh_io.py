@@ -6,9 +6,11 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
-import trimesh
 
 from bench.errors import MeshError
+from bench.lazy_import import lazy_import
+
+trimesh = lazy_import("trimesh")  # imported at first use: a prepared object needs none of it
 
 MESH_EXTENSIONS = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 

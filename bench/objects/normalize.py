@@ -22,10 +22,12 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-import trimesh
 
 from bench.errors import MeshError
+from bench.lazy_import import lazy_import
 from bench.objects.units import SIZING_PROFILES, SizingProfile  # noqa: F401  (re-exported)
+
+trimesh = lazy_import("trimesh")  # imported at first use: a prepared object needs none of it
 
 
 @dataclass(frozen=True)

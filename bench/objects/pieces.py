@@ -4,7 +4,10 @@ edge or overlapping, each piece is its own collision hull, so such objects need 
 from __future__ import annotations
 
 import numpy as np
-import trimesh
+
+from bench.lazy_import import lazy_import
+
+trimesh = lazy_import("trimesh")  # imported at first use: a prepared object needs none of it
 
 SECTORS = 16  # wall sectors around a revolved shape
 

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import trimesh
+from bench.lazy_import import lazy_import
+
+trimesh = lazy_import("trimesh")  # imported at first use: a prepared object needs none of it
 
 
 def _box(x: float, y: float, z: float) -> Callable[[], trimesh.Trimesh]:
