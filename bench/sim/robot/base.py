@@ -21,6 +21,7 @@ def index_of(ids: list[int]) -> slice | np.ndarray:
 
 class Robot(Protocol):
     name: str
+    actuators: slice | np.ndarray  # the arm's entries of data.ctrl (index_of), set by bind()
 
     def build(self, spec: mujoco.MjSpec, gripper: GripperConfig) -> None:
         """Add the robot (with the gripper) to the scene spec."""

@@ -22,7 +22,7 @@ class FloatingGripper:
 
     def __init__(self) -> None:
         self._qadr: np.ndarray | None = None
-        self._act: slice | np.ndarray | None = None
+        self.actuators: slice | np.ndarray | None = None  # the arm's entries of data.ctrl
 
     def build(self, spec: mujoco.MjSpec, gripper: GripperConfig) -> None:
         mount = spec.worldbody.add_body(name="mount", pos=[0, 0, 0])
@@ -42,7 +42,7 @@ class FloatingGripper:
     def bind(self, model: mujoco.MjModel) -> None:
         names = ["float_x", "float_y", "float_z", "float_yaw"]
         self._qadr = np.array([model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n)] for n in names])
-        self._act = index_of([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names])
+        self.actuators = index_of([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names])
 
     def home(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         data.qpos[self._qadr] = PARK
@@ -59,7 +59,7 @@ class FloatingGripper:
         return np.array([position[0], position[1], position[2], yaw])
 
     def apply(self, data: mujoco.MjData, target: np.ndarray) -> None:
-        data.ctrl[self._act] = target
+        data.ctrl[self.actuators] = target
 
     def teleport(self, data: mujoco.MjData, target: np.ndarray) -> None:
         data.qpos[self._qadr] = target

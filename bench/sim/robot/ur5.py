@@ -38,7 +38,7 @@ class UR5:
     def __init__(self) -> None:
         self._qadr: np.ndarray | None = None
         self._dadr: np.ndarray | None = None
-        self._act: slice | np.ndarray | None = None
+        self.actuators: slice | np.ndarray | None = None  # the arm's entries of data.ctrl
         self._site = -1
         self._lo = self._hi = None
         self._ik_data: mujoco.MjData | None = None
@@ -81,7 +81,7 @@ class UR5:
         jids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in JOINTS]
         self._qadr = np.array([model.jnt_qposadr[j] for j in jids])
         self._dadr = np.array([model.jnt_dofadr[j] for j in jids])
-        self._act = index_of([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, j) for j in JOINTS])
+        self.actuators = index_of([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, j) for j in JOINTS])
         self._lo = np.array([model.jnt_range[j][0] for j in jids])
         self._hi = np.array([model.jnt_range[j][1] for j in jids])
         self._site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tcp")
@@ -93,7 +93,7 @@ class UR5:
         return HOME.copy()
 
     def apply(self, data: mujoco.MjData, target: np.ndarray) -> None:
-        data.ctrl[self._act] = target
+        data.ctrl[self.actuators] = target
 
     def teleport(self, data: mujoco.MjData, target: np.ndarray) -> None:
         data.qpos[self._qadr] = target

@@ -295,19 +295,24 @@ class TrialState:
         i = np.minimum(x.astype(np.int64), len(path) - 2)
         goals = path[i] + (x - i)[:, None] * (path[i + 1] - path[i])
         model, data, drive = self.model, self.data, self.drive
-        apply, check, step = self.robot.apply, self._check_penetration, mujoco.mj_step
-        touch, (pad_l, pad_r) = data.sensordata, self.grip.pad_touch
-        peak = self._peak_contact
+        # data.ctrl and data.sensordata are views of data's own buffers: fetched once, not per step
+        # (each attribute read builds a new numpy view, which cost more than writing the targets).
+        ctrl, arm, check, step = data.ctrl, self.robot.actuators, self._check_penetration, mujoco.mj_step
+        sensed, found, dist = self._sensordata, self._contacts_found, self._deepest_dist
+        (pad_l, pad_r) = self.grip.pad_touch
+        peak, max_pen = self._peak_contact, self._max_pen
         for goal in goals:
-            apply(data, goal)
+            ctrl[arm] = goal  # self.robot.apply(data, goal)
             step(model, data)
             if drive.closing or drive.opening:
                 drive.step(data)
                 if drive.closing:  # the squeeze: the larger pad's total normal force
-                    peak = max(peak, touch[pad_l], touch[pad_r])
+                    peak = max(peak, sensed[pad_l], sensed[pad_r])
                     self._peak_contact = peak
             self.sim_time += dt
-            check()
+            if sensed[found] and -sensed[dist] > max_pen:  # the check has work only at a new deepest contact
+                check()
+                max_pen = self._max_pen
             if self.on_step is not None:
                 self.on_step(self)
             if watch is not None:
