@@ -91,12 +91,16 @@ class WorkerCore:
 
     def run(self, task: Task, unit: Hashable) -> Outcome:
         try:
-            if task.key != self._key:
+            first = task.key != self._key
+            if first:
                 self._key, self._ctx = None, None
                 release_memory(collect=self._collect)
                 self._ctx = self.job.open(task)
                 self._key = task.key
-            return Outcome("ok", result=self.job.run(self._ctx, task, unit))
+            result = self.job.run(self._ctx, task, unit)
+            if first and self._collect:
+                _trim_heap()  # the compiler's scratch (an object's first unit compiles its models): ~30 MB, cold
+            return Outcome("ok", result=result)
         except Exception as exc:  # a bug or a user's code: the unit is retried, then recorded as crashed
             self._key, self._ctx = None, None
             return Outcome("error", _short_error(exc))

@@ -295,6 +295,11 @@ def memory_growth(trials: int, workers: int) -> dict:
     n_objects = len(resolve_set("ycb"))
     cfg = RunConfig(policy="centroid", objects="ycb", poses=math.ceil(trials / n_objects), robot="floating")
     with TemporaryDirectory() as tmp:
+        # Every object's models compiled first (one pose each), as by any earlier run of the set: a
+        # compile leaves its scratch in the heap until the worker trims it, which would make the
+        # measure depend on what this machine ran before. The run's extra poses are settled here.
+        run_benchmark(replace(cfg, poses=1), Path(tmp) / "warm", show_progress=False, save_observations=False,
+                      execution=ExecConfig(workers=workers))
         t0 = time.perf_counter()
         run_benchmark(cfg, Path(tmp), show_progress=True, save_observations=False,
                       execution=ExecConfig(workers=workers))
@@ -340,7 +345,7 @@ def _churn(n_objects: int, passes: int) -> list[float]:
     gc.freeze()  # as a worker process does after its set-up (WorkerCore)
     for _ in range(passes):
         for spec in resolve_set("ycb")[:n_objects]:
-            sim = None  # noqa: F841 - the last object is let go before the next is built, as in a worker
+            sim = None  # the last object is let go before the next is built, as in a worker
             release_memory(collect=True)  # as a worker does between objects
             sim = ObjectSim.open(spec, cfg, TrialConfig(robot="floating"))
             for k in range(5):

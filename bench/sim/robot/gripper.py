@@ -166,6 +166,8 @@ class FingerDrive:
         self.opening = False
         self._close_from = (0.0, 0.0)  # (time, half opening) when the close began
         self._open_from = (0.0, 0.0)  # (time, half opening) when the release began
+        self._data: mujoco.MjData | None = None  # the data step() last read, and its qpos view
+        self._qpos: np.ndarray | None = None
 
     def _set_range(self, lo: float, hi: float) -> None:
         for j in self.h.finger_joints:
@@ -198,7 +200,9 @@ class FingerDrive:
             return
         t0, half0 = self._close_from
         inner = max(0.0, half0 - self.cfg.close_speed * (float(data.time) - t0))
-        rng, qpos = self._range, data.qpos
+        if data is not self._data:  # data.qpos builds a new view at every read: keep the one of this data
+            self._data, self._qpos = data, data.qpos
+        rng, qpos = self._range, self._qpos
         for j, adr in self._fingers:  # .item(): the element as a Python float, without a numpy scalar
             outer = min(rng.item(j, 1), max(qpos.item(adr), 0.0) + RATCHET_BACKLASH)
             rng[j, 0] = min(inner, outer - LOCK_SLACK)
