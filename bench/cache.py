@@ -112,16 +112,17 @@ def read_entry(path: Path, key: str) -> bytes | None:
         return None
     except OSError as exc:
         return _damaged(path, f"unreadable: {exc.strerror or exc}")
-    head, sep, rest = data.partition(b"\n")
-    if not sep or head + b"\n" != MAGIC:
+    if not data.startswith(MAGIC):
         return _damaged(path, "not a graspbench cache entry")
-    stored_key, sep1, rest = rest.partition(b"\n")
-    digest, sep2, payload = rest.partition(b"\n")
-    if not (sep1 and sep2) or stored_key != key.encode():
+    # The header's two lines located by index: partition() would copy the payload (models are
+    # 3-20 MB) once per line; the payload is sliced out once, after its digest matched.
+    key_end = data.find(b"\n", len(MAGIC))
+    digest_end = data.find(b"\n", key_end + 1) if key_end >= 0 else -1
+    if digest_end < 0 or data[len(MAGIC):key_end] != key.encode():
         return _damaged(path, "another entry's file")
-    if hashlib.sha256(payload).hexdigest().encode() != digest:
+    if hashlib.sha256(memoryview(data)[digest_end + 1:]).hexdigest().encode() != data[key_end + 1:digest_end]:
         return _damaged(path, "truncated or corrupt")
-    return payload
+    return data[digest_end + 1:]
 
 
 def load_entry(path: Path, key: str, decode: Callable[[bytes], T], what: str) -> T | None:
