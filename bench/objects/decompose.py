@@ -30,10 +30,7 @@ import numpy as np
 from tqdm import tqdm
 
 from bench.cache import cache_root, entry_lock, load_entry, warn, write_atomic, write_entry
-from bench.lazy_import import lazy_import
 from bench.objects.mesh_arrays import MeshArrays
-
-trimesh = lazy_import("trimesh")  # the fallback hull only
 
 CHILD = Path(__file__).with_name("coacd_child.py")
 
@@ -133,8 +130,8 @@ def run_coacd(mesh: MeshArrays, cfg: DecompConfig) -> Decomposition:
 
 
 def convex_hull_fallback(mesh: MeshArrays, note: str) -> Decomposition:
-    hull = trimesh.Trimesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), process=False).convex_hull
-    return Decomposition(hulls=[np.asarray(hull.vertices)], method="convex_hull_fallback", note=note)
+    return Decomposition(hulls=[np.asarray(mesh.to_trimesh().convex_hull.vertices)], method="convex_hull_fallback",
+                         note=note)
 
 
 def _shipped(shipped: Path | None, key: str) -> Decomposition | None:

@@ -247,17 +247,15 @@ class TrialState:
             raise TrialFailure("sim_error", ", ".join(warns) or "non-finite state")
 
     def _check_penetration(self) -> None:
-        sensed = self._sensordata
-        if not sensed[self._contacts_found]:
-            return
-        pen = -float(sensed[self._deepest_dist])  # the deepest contact's distance: min(data.contact.dist)
-        if pen > self._max_pen:
-            self._max_pen = pen
-            if pen > self.cfg.max_penetration:
-                n = self.data.ncon
-                a, b = self.data.contact.geom[int(self.data.contact.dist[:n].argmin())]
-                raise TrialFailure("sim_error", f"penetration {pen * 1000:.1f} mm between {self._geom_name(int(a))} "
-                                            f"and {self._geom_name(int(b))} in {self._phase_name}")
+        """At a new deepest contact (_run calls it only when the contact sensor found one deeper
+        than self._max_pen): record it, and fail the trial when it is deeper than allowed."""
+        pen = -float(self._sensordata[self._deepest_dist])  # the deepest contact's distance: min(data.contact.dist)
+        self._max_pen = pen
+        if pen > self.cfg.max_penetration:
+            n = self.data.ncon
+            a, b = self.data.contact.geom[int(self.data.contact.dist[:n].argmin())]
+            raise TrialFailure("sim_error", f"penetration {pen * 1000:.1f} mm between {self._geom_name(int(a))} "
+                                        f"and {self._geom_name(int(b))} in {self._phase_name}")
 
     def begin_squeeze(self) -> None:
         """From the close on, step at PhysicsConfig.squeeze_timestep (bench.sim.scene)."""
