@@ -59,12 +59,12 @@ def check_cache_root() -> Path:
 
 
 def code_digest() -> str:
-    """sha256 of every bench/ source file (once per process)."""
+    """sha256 of every bench/ source file, Python and C (once per process)."""
     global _CODE
     if _CODE is None:
         h = hashlib.sha256()
         root = Path(__file__).resolve().parent
-        for path in sorted(root.rglob("*.py")):
+        for path in sorted([*root.rglob("*.py"), *root.rglob("*.c")]):
             h.update(str(path.relative_to(root)).encode())
             h.update(path.read_bytes())
         _CODE = h.hexdigest()

@@ -105,11 +105,19 @@ class _Tape:
 @contextmanager
 def recording() -> Iterator[_Tape]:
     tape = _Tape()
-    bench.sim.trial.state.mujoco = tape  # where the trial steps (TrialState._run, _alone_pose)
+    bench.sim.trial.state.mujoco = tape  # where the trial steps (TrialState._run_python, _alone_pose)
+    # The compiled loop calls mj_step from C, where no tape sees it: the recording run takes the
+    # Python loop (the same steps, bench.sim.trial.compiled); the timed runs take the compiled one.
+    old = os.environ.get("GRASPBENCH_COMPILED_LOOP")
+    os.environ["GRASPBENCH_COMPILED_LOOP"] = "off"
     try:
         yield tape
     finally:
         bench.sim.trial.state.mujoco = mujoco
+        if old is None:
+            del os.environ["GRASPBENCH_COMPILED_LOOP"]
+        else:
+            os.environ["GRASPBENCH_COMPILED_LOOP"] = old
 
 
 def replay(tape: _Tape) -> tuple[float, float, int]:

@@ -45,6 +45,7 @@ class ClutterTrialEnv(TrialEnv):
         self.first_touch: int | None = None
         self.lift_heights: list[float] = []
         self.on_step = self._watch_first_touch
+        self._touch_mask = np.ascontiguousarray(self.instance_of_geom >= 0, dtype=np.uint8)  # for the compiled loop
 
     def _world_spec(self) -> mujoco.MjSpec:
         return clutter_spec(self.objs, self.scene_cfg)
@@ -136,6 +137,13 @@ class ClutterTrialEnv(TrialEnv):
             return
         primary = both[0] if both else (min(left) if left else min(right))
         self.focus(held, primary)
+
+    def _compiled_hook(self) -> np.ndarray | None | bool:
+        """The first-touch watch in the compiled loop: it stops at the step where a robot geom
+        touches an object geom, and this watch then runs on that step."""
+        if self.on_step != self._watch_first_touch:
+            return super()._compiled_hook()
+        return None if self.first_touch is not None else self._touch_mask
 
     def _watch_first_touch(self, state) -> None:
         if self.first_touch is not None:

@@ -9,7 +9,7 @@ import numpy as np
 
 from bench.sim.trial.closed_loop import replan_step
 from bench.sim.trial.config import TrialFailure
-from bench.sim.trial.holding import holding_watch
+from bench.sim.trial.holding import ApproachGuard, holding_watch
 from bench.sim.trial.state import TrialState
 
 
@@ -42,15 +42,7 @@ def run_phases(env: TrialState, drop: np.ndarray) -> None:
                 if left > 1e-9:
                     replan_step(env, tracking=False)
 
-    def guard(t: float) -> None:
-        depth, geom = env.robot_object_depth()
-        if depth > cfg.approach_interference:
-            raise TrialFailure("collision", f"the {env._geom_name(geom)} ran into the object ({depth * 1000:.1f} mm deep) "
-                                        f"{t:.2f} s into the approach")
-        force, geom = env.robot_contact_force()
-        if force > cfg.approach_force_limit:
-            raise TrialFailure("collision", f"protective stop: {force:.0f} N on the {env._geom_name(geom)} "
-                                        f"{t:.2f} s into the approach")
+    guard = ApproachGuard(env)
 
     def approach() -> None:
         if env._replan is None:

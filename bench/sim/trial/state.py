@@ -4,6 +4,7 @@ copy of the scene. TrialEnv (bench.sim.trial.env) adds the trial itself."""
 
 from __future__ import annotations
 
+import ctypes
 import time
 from collections.abc import Callable
 from dataclasses import asdict, replace
@@ -20,7 +21,7 @@ from bench.sim.model_cache import compile_cached
 from bench.sim.observation import observe, place_object
 from bench.sim.robot import make_robot
 from bench.sim.robot.base import Robot
-from bench.sim.robot.gripper import FingerDrive, GripperHandles
+from bench.sim.robot.gripper import LOCK_SLACK, RATCHET_BACKLASH, FingerDrive, GripperHandles
 from bench.sim.stereo import StereoHead, stereo_depth
 from bench.sim.scene import (
     OBJECT_BODY,
@@ -33,6 +34,7 @@ from bench.sim.scene import (
     scene_spec,
     warnings_raised,
 )
+from bench.sim.trial import compiled
 from bench.sim.trial.config import Goal, TrialConfig, TrialFailure
 
 DEEPEST_CONTACT = "deepest_contact"  # the contact sensor of the penetration check
@@ -103,6 +105,10 @@ class TrialState:
         self._on_phase: Callable[[str], None] | None = None
         # Called after every physics step with the env (a video recorder); None: nothing.
         self.on_step: Callable[["TrialState"], None] | None = None
+        # The per-step loop in C (bench.sim.trial.compiled) when it can be built; False: the Python loop.
+        self.use_compiled = compiled.enabled()
+        self._loop: compiled.StepLoop | None = None
+        self._loop_arrays: dict[str, np.ndarray] = {}
 
     # --- which objects the trial's checks look at (one, unless the scene holds several) -----
     def _world_spec(self) -> mujoco.MjSpec:
@@ -292,6 +298,18 @@ class TrialState:
         x = s * (len(path) - 1)
         i = np.minimum(x.astype(np.int64), len(path) - 2)
         goals = path[i] + (x - i)[:, None] * (path[i + 1] - path[i])
+        lib = compiled.library() if self.use_compiled else None
+        hook = self._compiled_hook()
+        if lib is None or hook is False or not (watch is None or hasattr(watch, "to_loop")):
+            self._run_python(goals, dt, watch)
+        else:
+            self._run_compiled(lib, goals, dt, watch, hook)
+        self.target = path[-1].copy()
+        self._check_sim()
+
+    def _run_python(self, goals: np.ndarray, dt: float, watch: Callable[[float], None] | None) -> None:
+        """The per-step loop in Python: the reference the compiled loop (steploop.c) matches,
+        and the loop for hooks and watches it does not know (a video recorder)."""
         model, data, drive = self.model, self.data, self.drive
         # data.ctrl and data.sensordata are views of data's own buffers: fetched once, not per step
         # (each attribute read builds a new numpy view, which cost more than writing the targets).
@@ -315,8 +333,82 @@ class TrialState:
                 self.on_step(self)
             if watch is not None:
                 watch(self.sim_time - self._phase_t0)
-        self.target = path[-1].copy()
-        self._check_sim()
+
+    def _compiled_hook(self) -> np.ndarray | None | bool:
+        """What on_step does, for the compiled loop: None (nothing), False (a hook only Python
+        can run: the Python loop is used), or a per-geom mask (a cluttered trial's first-touch
+        watch, TrialState subclasses)."""
+        return None if self.on_step is None else False
+
+    def _loop_struct(self) -> "compiled.StepLoop":
+        """The compiled loop's fixed fields (one per state; the per-call ones are set by _run_compiled)."""
+        if self._loop is None:
+            m, g, cfg = self.model, self.grip, self.cfg
+            arm = self.robot.actuators
+            arm_ids = np.arange(m.nu)[arm] if isinstance(arm, slice) else np.asarray(arm)
+            self._loop_arrays = {
+                "arm": compiled.int_array(arm_ids),
+                "finger_jnt": compiled.int_array([j for j, _ in self.drive._fingers]),
+                "finger_qadr": compiled.int_array([a for _, a in self.drive._fingers]),
+                "is_robot": np.ascontiguousarray(self._is_robot, dtype=np.uint8),
+                "bits_of": compiled.int_array(self._contact_bits_list),
+            }
+            a = self._loop_arrays
+            s = compiled.StepLoop()
+            s.n_arm = len(a["arm"])
+            s.arm = compiled.pointer(a["arm"], compiled.c_int_p)
+            s.close_speed, s.half_max = cfg.gripper.close_speed, cfg.gripper.max_opening / 2
+            s.backlash, s.slack = RATCHET_BACKLASH, LOCK_SLACK
+            s.n_fingers = len(a["finger_jnt"])
+            s.finger_jnt = compiled.pointer(a["finger_jnt"], compiled.c_int_p)
+            s.finger_qadr = compiled.pointer(a["finger_qadr"], compiled.c_int_p)
+            s.pad_l, s.pad_r = g.pad_touch
+            s.found_adr, s.dist_adr = self._contacts_found, self._deepest_dist
+            s.max_penetration = cfg.max_penetration
+            s.is_robot = compiled.pointer(a["is_robot"], compiled.c_uchar_p)
+            s.bits_of = compiled.pointer(a["bits_of"], compiled.c_int_p)
+            self._loop = s
+        return self._loop
+
+    def _run_compiled(self, lib, goals: np.ndarray, dt: float, watch, hook: np.ndarray | None) -> None:
+        """_run_python's steps in C (bench.sim.trial.compiled): a step whose checks might end the
+        trial comes back with its physics done, and its checks run here by the same code as in
+        _run_python; then the C loop goes on from the next step."""
+        s = self._loop_struct()
+        goals = np.ascontiguousarray(goals, dtype=np.float64)
+        is_obj = np.ascontiguousarray(self._is_obj_list, dtype=np.uint8)
+        s.goals = compiled.pointer(goals, compiled.c_double_p)
+        s.nsteps, s.dt, s.start = len(goals), dt, 0
+        s.is_obj = compiled.pointer(is_obj, compiled.c_uchar_p)
+        drive, model_adr, data_adr = self.drive, self.model._address, self.data._address
+        sensed, found, dist = self._sensordata, self._contacts_found, self._deepest_dist
+        while True:
+            s.touch_target = None if hook is None else compiled.pointer(hook, compiled.c_uchar_p)
+            if watch is None:
+                s.watch = compiled.WATCH_NONE
+            else:
+                watch.to_loop(s)
+            s.closing, s.opening = drive.closing, drive.opening
+            (s.close_t0, s.close_half0), (s.open_t0, s.open_half0) = drive._close_from, drive._open_from
+            s.peak, s.max_pen, s.sim_time = self._peak_contact, self._max_pen, self.sim_time
+            failed = lib.gb_run_steps(model_adr, data_adr, ctypes.byref(s))
+            drive.closing, drive.opening = bool(s.closing), bool(s.opening)
+            self._peak_contact, self._max_pen, self.sim_time = s.peak, s.max_pen, s.sim_time
+            if watch is not None:
+                watch.from_loop(s)
+            if failed:
+                raise mujoco.FatalError(s.error.decode(errors="replace"))
+            if not s.pending:
+                return
+            # The step's checks, as _run_python runs them after each step.
+            if sensed[found] and -sensed[dist] > self._max_pen:
+                self._check_penetration()
+            if self.on_step is not None:
+                self.on_step(self)
+            if watch is not None:
+                watch(self.sim_time - self._phase_t0)
+            s.start = s.done
+            hook = self._compiled_hook()  # the hook may have finished its work
 
     def _plan_line(self, start: np.ndarray, end: np.ndarray, R: np.ndarray) -> list[np.ndarray]:
         """IK waypoints along a straight TCP line; raises unreachable."""
