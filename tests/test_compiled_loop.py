@@ -126,3 +126,13 @@ def test_a_fatal_mujoco_error_comes_back_as_the_bindings_exception():
     assert b"out of memory" in s.error
     with pytest.raises(mujoco.FatalError):  # what the binding gives for the same model
         mujoco.mj_step(model, mujoco.MjData(model), nstep=200)
+
+
+def test_without_a_working_compiler_trials_run_the_python_loop_after_one_warning(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(compiled, "_LOADED", False)
+    monkeypatch.setenv("GRASPBENCH_CACHE", str(tmp_path))
+    monkeypatch.setenv("CC", "/bin/false")  # a compiler that fails
+    assert compiled.library() is None and compiled.library() is None
+    err = capsys.readouterr().err
+    assert err.count("the compiled trial loop is unavailable") == 1 and "/bin/false failed" in err
+    assert not list(tmp_path.rglob("*.so"))  # nothing half-built is left in the cache

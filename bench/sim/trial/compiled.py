@@ -8,7 +8,7 @@ the reference Python code on the same state. Trials are therefore the same recor
 
 The library is compiled with the machine's C compiler (`cc`, or $CC) against the headers and
 library in the mujoco wheel, into the cache (`native/`, keyed by the source, the MuJoCo
-version and the flags), once per cache. Without a compiler, or with
+version and the flags; checked when read like every entry), once per cache (about 0.3 s). Without a compiler, or with
 GRASPBENCH_COMPILED_LOOP=off, trials run the Python loop: the same records, more slowly.
 """
 
@@ -21,12 +21,13 @@ import platform
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from bench.cache import cache_root, entry_lock, warn
+from bench.cache import cache_root, entry_lock, read_entry, warn, write_entry
 
 SOURCE = Path(__file__).with_name("steploop.c")
 # -ffp-contract=off: no fused multiply-add, so each operation rounds as Python's does (aarch64
@@ -89,56 +90,57 @@ def library_key() -> str:
     return h.hexdigest()[:20]
 
 
-def build(out: Path) -> None:
-    """Compile steploop.c into `out` (atomically); OSError naming the compiler's complaint."""
+def build() -> bytes:
+    """steploop.c compiled into a shared library; OSError naming the compiler's complaint."""
     cc = _compiler()
     if cc is None:
         raise OSError("no C compiler (cc, gcc or $CC) found")
     lib = _mujoco_library()
     include = Path(mujoco.__file__).parent / "include"
-    tmp = out.with_name(f"{out.name}.{os.getpid()}.tmp")
-    cmd = [cc, *FLAGS, "-I", str(include), str(SOURCE), "-o", str(tmp), str(lib), f"-Wl,-rpath,{lib.parent}"]
-    try:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "steploop.so"
+        cmd = [cc, *FLAGS, "-I", str(include), str(SOURCE), "-o", str(out), str(lib), f"-Wl,-rpath,{lib.parent}"]
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode != 0:
             raise OSError(f"{cc} failed: {(done.stderr or done.stdout).strip()[:400]}")
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
+        return out.read_bytes()
 
 
 _LOADED: ctypes.CDLL | None | bool = False  # False: not tried yet; None: unavailable
 
 
-def _load(path: Path) -> ctypes.CDLL:
-    # PyDLL: the call keeps the GIL, so a MuJoCo warning handler that calls into Python is safe.
-    lib = ctypes.PyDLL(str(path))
+def _load(binary: bytes) -> ctypes.CDLL:
+    """The library from its bytes (a checked cache entry): written to a temporary file for the
+    loader, which keeps it mapped after the file is gone."""
+    with tempfile.NamedTemporaryFile(suffix=".so") as tmp:
+        tmp.write(binary)
+        tmp.flush()
+        # PyDLL: the call keeps the GIL, so a MuJoCo warning handler that calls into Python is safe.
+        lib = ctypes.PyDLL(tmp.name)
     lib.gb_run_steps.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(StepLoop)]
     lib.gb_run_steps.restype = ctypes.c_int
     return lib
 
 
 def library() -> ctypes.CDLL | None:
-    """The loaded library, built into the cache if it is not there; None (with one warning)
-    when it cannot be built, or when GRASPBENCH_COMPILED_LOOP=off."""
+    """The loaded library, built into the cache (an entry like any other: checked when read,
+    rebuilt when damaged) if it is not there; None, with one warning, when it cannot be built;
+    None when GRASPBENCH_COMPILED_LOOP=off."""
     global _LOADED
     if _LOADED is not False:
         return _LOADED or None
     _LOADED = None
     if not enabled():
         return None
-    path = cache_root() / "native" / f"steploop-{library_key()}.so"
+    key = library_key()
+    path = cache_root() / "native" / f"steploop-{key}.so"
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
         with entry_lock(path):
-            if not path.is_file():
-                build(path)
-            try:
-                _LOADED = _load(path)
-            except OSError:  # a damaged file (a machine that died mid-copy): built again, once
-                path.unlink(missing_ok=True)
-                build(path)
-                _LOADED = _load(path)
+            binary = read_entry(path, key)
+            if binary is None:
+                binary = build()
+                write_entry(path, key, binary)
+        _LOADED = _load(binary)
     except OSError as exc:
         warn(f"the compiled trial loop is unavailable ({exc}); trials run the Python loop "
              "(the same records, more slowly)")
