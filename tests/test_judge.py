@@ -135,8 +135,9 @@ def test_bench_trial_takes_the_legacy_profile(capsys):
     assert out["physics"]["pad_friction"] is None and out["physics"]["friction"] == 0.25
 
 
-def test_the_physics_limit_recorder_replays_both_time_steps_exactly(tmp_path):
-    """make perf replays a run's mj_step calls alone; the squeeze's step must replay as it ran."""
+def test_the_physics_limit_recorder_replays_both_time_steps_exactly(tmp_path, monkeypatch):
+    """make perf replays a run's mj_step calls alone, in C (and in Python without the compiled
+    library); the squeeze's step must replay as it ran."""
     from bench.engine.benchmark import RunConfig, run_benchmark
     from bench.execution import ExecConfig
     from bench.measure.perf import recording, replay
@@ -147,3 +148,7 @@ def test_the_physics_limit_recorder_replays_both_time_steps_exactly(tmp_path):
     assert {s.timestep for s in tape.segments} == {0.001, 0.0005}
     _, exact, steps = replay(tape)
     assert exact == 1.0 and steps > 1000
+    from bench.sim.trial import compiled
+
+    monkeypatch.setattr(compiled, "library", lambda: None)  # the Python loop replays the same steps as exactly
+    assert replay(tape)[1:] == (1.0, steps)

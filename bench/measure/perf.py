@@ -122,7 +122,12 @@ def recording() -> Iterator[_Tape]:
 
 def replay(tape: _Tape) -> tuple[float, float, int]:
     """Seconds to replay every segment (plain stepping), the fraction that ended in the
-    recorded state, and the number of steps."""
+    recorded state, and the number of steps. The steps run in C (steploop.c's gb_replay: the
+    controls, the joint ranges where they changed, mj_step), so the limit carries no Python per
+    step; without the compiled library, in a Python loop (a limit a few percent lower)."""
+    from bench.sim.trial import compiled
+
+    lib = compiled.library()
     datas: dict[int, mujoco.MjData] = {}
     exact, steps, seconds = 0, 0, 0.0
     end = np.empty(0)
@@ -130,13 +135,30 @@ def replay(tape: _Tape) -> tuple[float, float, int]:
         d = datas.setdefault(id(seg.model), mujoco.MjData(seg.model))
         mujoco.mj_setState(seg.model, d, seg.start, _START)
         seg.model.opt.timestep = seg.timestep
-        t0 = time.perf_counter()
-        for ctrl, rng, n in zip(seg.ctrls, seg.ranges, seg.nsteps):
-            d.ctrl[:] = ctrl
-            if rng is not None:
-                seg.model.jnt_range[:] = rng
-            mujoco.mj_step(seg.model, d, n)
-        seconds += time.perf_counter() - t0
+        if lib is not None:
+            ctrls = np.ascontiguousarray(np.array(seg.ctrls, dtype=np.float64).reshape(len(seg.ctrls), seg.model.nu))
+            changed = [r for r in seg.ranges if r is not None]
+            rows = np.ascontiguousarray(np.array(changed, dtype=np.float64).reshape(len(changed), -1)) \
+                if changed else np.zeros((1, 2 * seg.model.njnt))
+            range_of, k = [], 0
+            for r in seg.ranges:
+                range_of.append(k if r is not None else -1)
+                k += r is not None
+            range_of = compiled.int_array(range_of)
+            nsteps = compiled.int_array(seg.nsteps)
+            t0 = time.perf_counter()
+            lib.gb_replay(seg.model._address, d._address, len(seg.ctrls), compiled.pointer(ctrls, compiled.c_double_p),
+                          compiled.pointer(range_of, compiled.c_int_p), compiled.pointer(rows, compiled.c_double_p),
+                          compiled.pointer(nsteps, compiled.c_int_p))
+            seconds += time.perf_counter() - t0
+        else:
+            t0 = time.perf_counter()
+            for ctrl, rng, n in zip(seg.ctrls, seg.ranges, seg.nsteps):
+                d.ctrl[:] = ctrl
+                if rng is not None:
+                    seg.model.jnt_range[:] = rng
+                mujoco.mj_step(seg.model, d, n)
+            seconds += time.perf_counter() - t0
         steps += sum(seg.nsteps)
         end = np.empty(mujoco.mj_stateSize(seg.model, _PHYSICS))
         mujoco.mj_getState(seg.model, d, end, _PHYSICS)

@@ -226,12 +226,14 @@ def object_geom_ids(model: mujoco.MjModel) -> np.ndarray:
     return np.flatnonzero(model.geom_bodyid == bid)
 
 
+# MuJoCo's warnings by name and index, listed once (each trial's motions check them, about 17 times a trial).
+_WARNINGS = tuple((name, int(getattr(mujoco.mjtWarning, name))) for name in dir(mujoco.mjtWarning)
+                  if name.startswith("mjWARN_"))
+
+
 def warnings_raised(data: mujoco.MjData) -> list[str]:
-    found = []
-    for name in dir(mujoco.mjtWarning):
-        if name.startswith("mjWARN_") and data.warning[int(getattr(mujoco.mjtWarning, name))].number > 0:
-            found.append(name)
-    return found
+    counts = data.warning.number
+    return [name for name, i in _WARNINGS if counts[i] > 0]
 
 
 def random_quaternion(rng: np.random.Generator) -> np.ndarray:

@@ -119,6 +119,8 @@ def _load(binary: bytes) -> ctypes.CDLL:
         lib = ctypes.PyDLL(tmp.name)
     lib.gb_run_steps.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(StepLoop)]
     lib.gb_run_steps.restype = ctypes.c_int
+    lib.gb_replay.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, c_double_p, c_int_p, c_double_p, c_int_p]
+    lib.gb_replay.restype = None
     return lib
 
 

@@ -217,3 +217,15 @@ int gb_run_steps(const mjModel* m, mjData* d, StepLoop* s) {
   mju_user_error = previous;
   return 0;
 }
+
+/* make perf's physics limit (bench.measure.perf.replay): a recorded segment's mj_step calls and
+ * nothing else. Call c writes its controls, sets the joint ranges when they changed
+ * (range_of[c] >= 0: row range_of[c] of `ranges`), then steps nsteps[c] times. */
+void gb_replay(const mjModel* m, mjData* d, int ncalls, const double* ctrls, const int* range_of,
+               const double* ranges, const int* nsteps) {
+  for (int c = 0; c < ncalls; c++) {
+    memcpy(d->ctrl, ctrls + (long)c * m->nu, sizeof(mjtNum) * m->nu);
+    if (range_of[c] >= 0) memcpy(m->jnt_range, ranges + (long)range_of[c] * 2 * m->njnt, sizeof(mjtNum) * 2 * m->njnt);
+    for (int k = 0; k < nsteps[c]; k++) mj_step(m, d);
+  }
+}
