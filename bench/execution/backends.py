@@ -64,6 +64,23 @@ def _trim_heap() -> None:
         pass
 
 
+M_MMAP_THRESHOLD = -3  # glibc's mallopt parameter (malloc.h)
+LARGE_BLOCK = 1 << 20  # bytes: from this size up, an allocation is its own mapping
+
+
+def return_large_blocks_when_freed() -> None:
+    """A worker's allocations of 1 MiB and more (a cached model's bytes, a model, MjData) each get
+    their own mapping, given back to the OS when freed. glibc's default raises that threshold
+    after the first such block is freed (up to 32 MiB), so an object's multi-megabyte buffers
+    stayed in the heap: a worker's memory stepped up 10-35 MB at each object's first trial
+    (perf's memory growth measure read 21%). Measured here on the 40-trial UR5 run: resident
+    memory 189-203 MB against 192-230 MB, the same trials."""
+    try:
+        ctypes.CDLL("libc.so.6").mallopt(M_MMAP_THRESHOLD, LARGE_BLOCK)
+    except (OSError, AttributeError):
+        pass  # not glibc: its own allocator's defaults
+
+
 def release_memory(collect: bool) -> None:
     """Between two objects: the last one's memory back to the OS. `collect`: first collect the
     garbage cycles, where the last object's meshes sit (trimesh's caches point back at their
@@ -79,6 +96,8 @@ class WorkerCore:
 
     def __init__(self, job: Job, own_process: bool = False) -> None:
         self.job = job
+        if own_process:  # not in the user's own process, whose allocator is theirs
+            return_large_blocks_when_freed()
         job.setup()
         self._key: str | None = None
         self._ctx: Any = None

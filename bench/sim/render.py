@@ -108,8 +108,12 @@ class Renderer:
             scn.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
             scn.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
         depth = np.flipud(self._linear_depth(model)).astype(np.float32)
-        segid = np.flipud(self._rgb).astype(np.int64)
-        segid = segid[..., 0] + (segid[..., 1] << 8) + (segid[..., 2] << 16)
+        # The segment id from its three bytes, one channel at a time (int32: ids are below 2**24),
+        # so that no image-sized int64 array is allocated per render.
+        seg = np.flipud(self._rgb)
+        segid = seg[..., 0].astype(np.int32)
+        segid |= seg[..., 1].astype(np.int32) << 8
+        segid |= seg[..., 2].astype(np.int32) << 16
         lookup = np.full(scn.ngeom + 1, -1, np.int32)
         for i in range(scn.ngeom):
             g = scn.geoms[i]
