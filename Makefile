@@ -14,7 +14,7 @@ OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 DATA ?= data/random400
 EPOCHS ?= 40
 
-.PHONY: bench-clutter clutter-results transfer-results setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-stability perf-judge perf-dataset byo-results graded-results graded-grid graded-grid-results sensitivity data data-household curve-ddnet train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean docs perf-ddnet-capacity
+.PHONY: bench-clutter clutter-results transfer-results setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-stability perf-judge perf-dataset byo-results graded-results graded-grid graded-grid-results sensitivity data data-household train-stereo curve-ddnet train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean docs perf-ddnet-capacity
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -88,15 +88,25 @@ perf-ddnet-capacity: setup
 	$(BIN)/python -m policies.ddnet.capacity
 	$(BIN)/python -m bench.results.tables --readme $(TABLE_PAGES)
 
-# The learned policies' training data: 400 `random` objects x 2 scenes, 48 labelled candidates each.
+# The learned policies' training data: 400 `random` objects x 2 scenes, 48 labelled candidates each,
+# with each image's stereo depth beside its perfect depth (the same images and labels as without it).
 data: setup
-	$(BIN)/bench dataset --objects random --scenes-per-object 2 --limit 400 --candidates 48 --out $(DATA)
+	$(BIN)/bench dataset --objects random --scenes-per-object 2 --limit 400 --candidates 48 --depth stereo --out $(DATA)
 
 # The household training objects, sized to fit the camera (README, Object sets); a larger
 # --scenes-per-object extends the folder in place and keeps its split. About 20 s an image on one core.
 HOUSEHOLD ?= data/household300g
 data-household: setup
-	$(BIN)/bench dataset --objects household --units graspable --scenes-per-object 1 --candidates 48 --out $(HOUSEHOLD)
+	$(BIN)/bench dataset --objects household --units graspable --scenes-per-object 1 --candidates 48 --depth stereo --out $(HOUSEHOLD)
+
+# Depth as a real camera sees it: DD-Net and GG-CNN trained on both sets with the stereo depth of half the
+# images (--depth mixed), each with its shipped schedule (docs/learned-policies.md); RESUME=1 continues.
+train-stereo: setup
+	$(BIN)/bench train ddnet --data $(DATA) --data $(HOUSEHOLD) --depth mixed --epochs 50 --warmup-epochs 1 \
+	  --decay cosine --decay-epochs 50 --snapshot-every 10 --out results/train/ddnet-mixed $(if $(RESUME),--resume)
+	$(BIN)/bench train ggcnn --data $(DATA) --data $(HOUSEHOLD) --depth mixed --epochs 10 --threads 1 --batch-size 8 \
+	  --warmup-epochs 1 --decay cosine --decay-epochs 10 --snapshot-every 2 --model-opt width_loss=labelled \
+	  --out results/train/ggcnn-mixed $(if $(RESUME),--resume)
 
 # DD-Net's learning curve on $(DATA) (README, Learned policies): 4 training sizes at 1000 steps and
 # 4 iteration points on every image, each scored on the validation objects; resumes. About 100 min on one core.

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -105,7 +106,8 @@ def _damage(cache: Path) -> int:
 def test_a_damaged_cache_is_rebuilt_and_gives_the_same_trials(first_run, meshes, tmp_path):
     out, cache = first_run
     kinds = {p.relative_to(cache).parts[0] for p in cache.rglob("*") if p.is_file() and not p.name.endswith(".lock")}
-    assert kinds == {"coacd", "meshes", "models", "native", "prepared", "scenes"}  # every kind of entry is damaged below
+    built = {"native"} if shutil.which("cc") or shutil.which("gcc") else set()  # the compiled trial loop
+    assert kinds == {"coacd", "meshes", "models", "prepared", "scenes"} | built  # every kind of entry is damaged below
     models = sorted(cache.rglob("*.mjb"))
     foreign = models[1].read_bytes()
     damaged = _damage(cache)
