@@ -61,15 +61,12 @@ def test_fingers_never_open_while_holding(shapes):
     env.reset(scene)
     obs = env.observe()
     openings: list[tuple[str, float]] = []
-    env._check_penetration_orig = env._check_penetration
-
-    def record() -> None:
-        openings.append((env._phase_name, env.grip.opening(env.data)))
-        env._check_penetration_orig()
-
-    env._check_penetration = record
+    # At every step (an on_step hook runs the Python loop, whose records the compiled loop's equal:
+    # tests/test_compiled_loop.py).
+    env.on_step = lambda e: openings.append((e._phase_name, e.grip.opening(e.data)))
     assert env.execute([Rectangle.parse(line_across(scene, axis, short + 0.01))], obs).success
     held = [o for phase, o in openings if phase in ("close", "lift", "move")]
+    assert len(held) > 1000
     assert max(np.diff(held)) < 0.0011 * 2  # only inwards, beyond the 1 mm backlash per finger
 
 

@@ -8,8 +8,9 @@
  * the checks' integer logic is the same. A step whose checks might end the trial (or whose
  * hook has work) is not judged here: the call returns with that step's physics done and its
  * checks left to Python (`pending`), which runs the reference checks on the same state and
- * either raises, as the Python loop would, or calls again from the next step. So a record
- * cannot differ, whatever this file gets wrong in a message. */
+ * either raises, as the Python loop would, or calls again from the next step. So every decision
+ * that ends a trial, and its message, comes from the Python checks; this file only decides that
+ * a step needs none (tests/test_compiled_loop.py compares the two loops' records). */
 
 #include <setjmp.h>
 #include <string.h>
@@ -55,7 +56,7 @@ typedef struct {
 } StepLoop;
 
 /* MuJoCo's fatal errors (mju_error) come back as a return value: the Python bindings' own
- * handler throws a C++ exception, which cannot cross this C frame and ctypes. */
+ * handler throws a C++ exception, which would have to unwind through this C frame and ctypes. */
 static jmp_buf error_jump;
 static char error_message[512];
 
