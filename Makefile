@@ -100,7 +100,8 @@ data-household: setup
 	$(BIN)/bench dataset --objects household --units graspable --scenes-per-object 1 --candidates 48 --depth stereo --out $(HOUSEHOLD)
 
 # Depth as a real camera sees it: DD-Net and GG-CNN trained on both sets with the stereo depth of half the
-# images (--depth mixed), each with its shipped schedule (docs/learned-policies.md); RESUME=1 continues.
+# images (--depth mixed), each with its shipped schedule (docs/learned-policies.md); RESUME=1 continues. Then
+# `bench select P results/train/P-mixed --data $(DATA) --data $(HOUSEHOLD) --depth both` chooses an epoch.
 train-stereo: setup
 	$(BIN)/bench train ddnet --data $(DATA) --data $(HOUSEHOLD) --depth mixed --epochs 50 --warmup-epochs 1 \
 	  --decay cosine --decay-epochs 50 --snapshot-every 10 --out results/train/ddnet-mixed $(if $(RESUME),--resume)

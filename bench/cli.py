@@ -233,6 +233,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--min-scenes", type=int, default=200, help="poses per object enough for this many scenes")
     p.add_argument("--robot", choices=list(ROBOTS), default="ur5")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--depth", default="perfect", choices=["perfect", "stereo", "both"],
+                   help="the depth the validation runs give the policy: perfect (default), stereo (the data set's "
+                        "stereo head), or both (each candidate's successes summed over the two)")
     p.add_argument("--install", action="store_true", help="copy the chosen weights into policies/POLICY/weights/")
     add_execution(p)
     p = sub.add_parser("compare", help=_help("compare"))

@@ -67,6 +67,21 @@ def test_snapshots_resumes_and_selection_by_simulated_success(shapes_data, tmp_p
              for r in doc["candidates"].values()]
     assert all(s == seeds[0] for s in seeds)
 
+    # --depth both: every candidate also on the same scenes with stereo depth (the camera profile's head: this
+    # data set has no stereo depth of its own), its successes summed over the two; the perfect runs are reused.
+    assert main(["select", "ddnet", str(run), "--data", str(shapes_data), "--min-scenes", "2", "--workers", "0",
+                 "--depth", "both"]) == 0
+    both = json.loads((run / "selection.json").read_text())
+    assert both["depth"] == "both" and [v.get("depth", "perfect") for v in both["validation"]] == ["perfect", "stereo"]
+    for label, r in both["candidates"].items():
+        assert r["trials"] + r["unsettled"] == 2 * scenes
+        perfect, stereo = (Path(x) for x in r["runs"])
+        assert perfect == run / "selection" / label and stereo == run / "selection-stereo" / label
+        assert "stereo" in json.loads((stereo / "config.json").read_text())
+        assert "stereo" not in json.loads((perfect / "config.json").read_text())
+        assert r["successes"] >= doc["candidates"][label]["successes"]  # the perfect runs' successes and more
+    assert "depth" not in doc  # a perfect-depth selection's record is as it was
+
 
 def test_selection_needs_snapshots(tmp_path, shapes_data):
     from bench.engine import selection

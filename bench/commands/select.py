@@ -18,12 +18,13 @@ def main(args: argparse.Namespace) -> int:
 
     if args.policy not in TRAINERS:
         raise BenchError(f"no training task for '{args.policy}' (trainable: {', '.join(TRAINERS)})")
-    cfg = SelectConfig(split=args.split, min_scenes=args.min_scenes, robot=args.robot, seed=args.seed)
+    cfg = SelectConfig(split=args.split, min_scenes=args.min_scenes, robot=args.robot, seed=args.seed, depth=args.depth)
     data = [Path(d) for d in args.data]
     doc = select(args.policy, Path(args.run), data if len(data) > 1 else data[0], cfg, execution=execution_config(args))
     for label, r in doc["candidates"].items():
         print(f"{label}: {r['successes']}/{r['trials']}")
     scenes = "; ".join(f"{v['data']}: {v['validation_objects']} validation objects x {v['poses']} poses"
+                       + ("" if v.get("depth", "perfect") == "perfect" else f", {v['depth']} depth")
                        for v in doc["validation"])
     print(f"chosen: {doc['chosen']} (epoch {doc['chosen_epoch']}); {scenes}; weights in {Path(args.run) / 'selected'}/")
     if "chosen_vs_final" in doc:

@@ -9,6 +9,9 @@ objects are run, and a candidate's successes are the sum over the sets. The snap
 most successes wins (ties: the later epoch, trained longer); each run folder
 (RUN/selection/LABEL, or RUN/selection/SET/LABEL with several sets) resumes like any `bench run`. The chosen weights go
 to RUN/selected/ with the training record extended by the selection; `--install` ships them.
+`--depth stereo` runs the validation scenes with the data set's stereo head measuring the depth
+(RUN/selection-stereo/...), `--depth both` runs them both ways and sums each candidate's successes:
+how weights trained on stereo or mixed depth are chosen for the depth they will see.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ from pathlib import Path
 from bench.errors import BenchError
 
 SELECTION_FILE = "selection.json"
+DEPTHS = ("perfect", "stereo", "both")
+SELECTION_FOLDERS = {"perfect": "selection", "stereo": "selection-stereo"}  # RUN/<folder>/..., one per depth
 # The names of policies.training's files (not imported: the harness starts without torch).
 SNAPSHOTS, WEIGHTS_FILE, CONFIG_FILE, RECORD_FILE = "snapshots", "model.safetensors", "config.json", "training.json"
 
@@ -32,6 +37,14 @@ class SelectConfig:
     min_scenes: int = 200
     robot: str = "ur5"
     seed: int = 0
+    depth: str = "perfect"  # perfect, stereo, or both: the depth the validation runs give the policy
+
+    def __post_init__(self) -> None:
+        if self.depth not in DEPTHS:
+            raise BenchError(f"depth must be one of {', '.join(DEPTHS)}, not {self.depth!r}")
+
+    def depths(self) -> list[str]:
+        return ["perfect", "stereo"] if self.depth == "both" else [self.depth]
 
 
 def candidates(run: Path) -> dict[str, Path]:
@@ -53,17 +66,33 @@ def _dataset_config(data: Path) -> dict:
     return config
 
 
-def validation_config(policy: str, data: Path, cfg: SelectConfig):
-    """The run that scores weights on `data`'s validation objects: a RunConfig (without the
-    weights), the number of objects, and the poses per object for at least cfg.min_scenes scenes."""
+def _stereo_head(data: Path, config: dict, scene):
+    """The head a stereo validation measures with: the one the data set was made with (`bench
+    dataset --depth stereo` records it), else its camera profile's."""
+    from bench.camera import CAMERAS
+    from bench.sim.stereo import StereoHead, stereo_head
+
+    if config.get("stereo"):
+        return StereoHead(**config["stereo"])
+    for name, camera in CAMERAS.items():
+        if camera == scene.camera:
+            return stereo_head(name)
+    raise BenchError(f"{data}: its camera is no camera profile's, so no stereo head is known for it (--depth stereo)")
+
+
+def validation_config(policy: str, data: Path, cfg: SelectConfig, depth: str = "perfect"):
+    """The run that scores weights on `data`'s validation objects with `depth` (perfect or stereo):
+    a RunConfig (without the weights), the number of objects, and the poses per object for at
+    least cfg.min_scenes scenes."""
     from bench.engine.benchmark import RunConfig, select_objects
     from bench.data.scenes import scene_config_of
 
     config = _dataset_config(Path(data))
     objects, units = config["objects"], config.get("units")
     scene = scene_config_of(config)  # the scenes as the data set rendered and judged them
+    stereo = _stereo_head(Path(data), config, scene) if depth == "stereo" else None
     base = RunConfig(policy=policy, objects=objects, units=units, split=f"{data}:{cfg.split}", robot=cfg.robot,
-                     seed=cfg.seed, scene=scene)
+                     seed=cfg.seed, scene=scene, stereo=stereo)
     n_objects = len(select_objects(base))
     return replace(base, poses=max(1, math.ceil(cfg.min_scenes / n_objects))), n_objects
 
@@ -87,12 +116,12 @@ def select(policy: str, run: Path, data: Path | list[Path], cfg: SelectConfig, s
     run = Path(run)
     sets = [Path(d) for d in data] if isinstance(data, (list, tuple)) else [Path(data)]
     found = candidates(run)
-    bases = [(d, *validation_config(policy, d, cfg)) for d in sets]
+    bases = [(d, depth, *validation_config(policy, d, cfg, depth)) for d in sets for depth in cfg.depths()]
     results: dict[str, dict] = {}
     for label, weights in found.items():
         r = {"weights": str(weights), "runs": [], "successes": 0, "trials": 0, "unsettled": 0}
-        for d, base, _ in bases:
-            out = run / "selection" / (label if len(sets) == 1 else f"{d.name}/{label}")
+        for d, depth, base, _ in bases:
+            out = run / SELECTION_FOLDERS[depth] / (label if len(sets) == 1 else f"{d.name}/{label}")
             summary = run_on_validation(base, weights, out, show_progress, execution)
             if summary.get("crashed"):  # a harness fault must not decide between two snapshots
                 raise BenchError(f"{out}: {summary['crashed']} trials crashed (see its trials.jsonl); run the same "
@@ -105,9 +134,12 @@ def select(policy: str, run: Path, data: Path | list[Path], cfg: SelectConfig, s
     order = sorted(results, key=lambda k: (results[k]["successes"], _epoch_of(k, run)))
     chosen = order[-1]
     doc = {"policy": policy, "data": [str(d) for d in sets] if len(sets) > 1 else str(sets[0]), "split": cfg.split,
-           "validation": [{"data": str(d), "objects": base.objects, "validation_objects": n, "poses": base.poses}
-                          for d, base, n in bases],
-           "validation_objects": sum(n for _, _, n in bases), "robot": cfg.robot, "seed": cfg.seed,
+           "validation": [{"data": str(d), "objects": base.objects, "validation_objects": n, "poses": base.poses,
+                           **({} if depth == "perfect" else {"depth": depth})}
+                          for d, depth, base, n in bases],
+           "validation_objects": sum(n for _, depth, _, n in bases if depth == cfg.depths()[0]),
+           "robot": cfg.robot, "seed": cfg.seed,
+           **({} if cfg.depth == "perfect" else {"depth": cfg.depth}),
            "candidates": results, "chosen": chosen, "chosen_epoch": _epoch_of(chosen, run)}
     if chosen != "final" and "final" in results:
         pairs = [compare_runs(Path(a), Path(b), allow_partial=True)
