@@ -72,7 +72,7 @@ def return_large_blocks_when_freed() -> None:
     """A worker's allocations of 1 MiB and more (a cached model's bytes, a model, MjData) each get
     their own mapping, given back to the OS when freed. glibc's default raises that threshold
     after the first such block is freed (up to 32 MiB), so an object's multi-megabyte buffers
-    stayed in the heap: a worker's memory stepped up 10-35 MB at each object's first trial
+    stayed in the heap: a worker's memory stepped up 5-25 MB at each object's first trial
     (perf's memory growth measure read 21%). Measured here on the 40-trial UR5 run: resident
     memory 189-203 MB against 192-230 MB, the same trials."""
     try:

@@ -77,7 +77,3 @@ class HoldingWatch:
     def from_loop(self, s: compiled.StepLoop) -> None:
         self.missing_left, self.missing_right, self.clear = s.missing_l, s.missing_r, bool(s.clear)
 
-
-def holding_watch(env: TrialState, reason: str, allow_table_until_clear: bool, z0: float = 0.0) -> HoldingWatch:
-    """A HoldingWatch (the name the phases use)."""
-    return HoldingWatch(env, reason, allow_table_until_clear, z0)

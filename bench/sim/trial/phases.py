@@ -9,7 +9,7 @@ import numpy as np
 
 from bench.sim.trial.closed_loop import replan_step
 from bench.sim.trial.config import TrialFailure
-from bench.sim.trial.holding import ApproachGuard, holding_watch
+from bench.sim.trial.holding import ApproachGuard, HoldingWatch
 from bench.sim.trial.state import TrialState
 
 
@@ -88,7 +88,7 @@ def run_phases(env: TrialState, drop: np.ndarray) -> None:
         wg, R = env._goal.wg, env._goal.R
         top = wg.position + np.array([0, 0, cfg.lift_height])
         env._run(env._plan_line(wg.position, top, R), cfg.t_lift,
-                  watch=holding_watch(env, "slipped", allow_table_until_clear=True, z0=float(pos0[2])))
+                  watch=HoldingWatch(env, "slipped", allow_table_until_clear=True, z0=float(pos0[2])))
         env._lift_top = top
         _, _, table, _ = env.contacts()
         env._rise = float(env.object_pos()[2] - pos0[2])
@@ -101,7 +101,7 @@ def run_phases(env: TrialState, drop: np.ndarray) -> None:
         offset = env.tcp()[0][:2] - env.object_pos()[:2]
         env._above_drop = np.array([drop[0] + offset[0], drop[1] + offset[1], env._lift_top[2]])
         env._run(env._plan_line(env._lift_top, env._above_drop, env._goal.R), cfg.t_move,
-                  watch=holding_watch(env, "dropped", allow_table_until_clear=False))
+                  watch=HoldingWatch(env, "dropped", allow_table_until_clear=False))
 
     def release() -> None:
         lower = max(0.0, env.object_lowest_z() - cfg.release_clearance)

@@ -138,6 +138,7 @@ class TrialState:
         is_obj = np.zeros(self.model.ngeom, bool)
         is_obj[list(self.obj_geoms)] = True
         self._is_obj_list = is_obj.tolist()  # per-step loops index lists (faster than arrays)
+        self._is_obj_u8 = is_obj.astype(np.uint8)  # the same, for the compiled loop
         self.obj_adr = self.object_adrs[primary]
         self.obj_body = self.object_bodies[primary]
         self._hull_points = self.object_hulls[primary]
@@ -376,10 +377,9 @@ class TrialState:
         _run_python; then the C loop goes on from the next step."""
         s = self._loop_struct()
         goals = np.ascontiguousarray(goals, dtype=np.float64)
-        is_obj = np.ascontiguousarray(self._is_obj_list, dtype=np.uint8)
         s.goals = compiled.pointer(goals, compiled.c_double_p)
         s.nsteps, s.dt, s.start = len(goals), dt, 0
-        s.is_obj = compiled.pointer(is_obj, compiled.c_uchar_p)
+        s.is_obj = compiled.pointer(self._is_obj_u8, compiled.c_uchar_p)
         drive, model_adr, data_adr = self.drive, self.model._address, self.data._address
         sensed, found, dist = self._sensordata, self._contacts_found, self._deepest_dist
         while True:

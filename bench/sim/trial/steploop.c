@@ -141,7 +141,7 @@ static int contact_bits(const mjModel* m, const mjData* d, const StepLoop* s) {
   return bits;
 }
 
-/* holding_watch's step: applies it and returns 0, or returns 1 (and changes nothing) when the
+/* HoldingWatch's step: applies it and returns 0, or returns 1 (and changes nothing) when the
  * object would be lost at this step. */
 static int holding_step(const mjData* d, StepLoop* s, int bits) {
   int ml = (bits & 1) ? 0 : s->missing_l + 1;
