@@ -277,7 +277,10 @@ class RestTest:
         if len(self.history) <= REST_LOOKS:
             return False
         self.history.pop(0)
-        return max(float(np.abs(h - self.history[-1]).max()) for h in self.history[:-1]) < self.tolerance
+        # every earlier look within the tolerance of the last (the max of the distances below it),
+        # oldest first: a moving object fails at the first look, without the other differences
+        last = self.history[-1]
+        return all(float(np.abs(h - last).max()) < self.tolerance for h in self.history[:-1])
 
 
 def settle(model: mujoco.MjModel, data: mujoco.MjData, cfg: SceneConfig, hull_points: np.ndarray) -> tuple[bool, float]:

@@ -33,6 +33,8 @@ from bench.sim.trial.env import TrialEnv
 class ClutterTrialEnv(TrialEnv):
     """A TrialEnv over every object of one clutter scene's model."""
 
+    _alone_cacheable = False  # the copy follows every object, and attempts go on from where it is
+
     def __init__(self, objs: list[SimObject], scene_cfg: SceneConfig, trial_cfg: TrialConfig,
                  alone_model: mujoco.MjModel | None = None) -> None:
         self.objs = list(objs)

@@ -17,11 +17,13 @@ from bench.grasp import Grasp, NoDepth, WorldGrasp, folded, to_world
 from bench.objects.asset import SimObject
 from bench.policy import Observation
 from bench.provenance import object_hash
+from bench.sim.alone_cache import cached_alone_pose
 from bench.sim.model_cache import compile_cached
 from bench.sim.observation import observe, place_object
 from bench.sim.robot import make_robot
 from bench.sim.robot.base import Robot
 from bench.sim.robot.gripper import LOCK_SLACK, RATCHET_BACKLASH, FingerDrive, GripperHandles
+from bench.sim.scene_cache import scene_key
 from bench.sim.stereo import StereoHead, stereo_depth
 from bench.sim.scene import (
     OBJECT_BODY,
@@ -42,6 +44,10 @@ DEEPEST_CONTACT = "deepest_contact"  # the contact sensor of the penetration che
 
 class TrialState:
     """One object with one robot and gripper; the compiled model is reused across poses."""
+
+    # The robot-free copy is the scene model of one object, so its course is cached
+    # (bench.sim.alone_cache); a cluttered scene's copy also follows the other objects.
+    _alone_cacheable = True
 
     def __init__(self, obj: SimObject, scene_cfg: SceneConfig, trial_cfg: TrialConfig,
                  alone_model: mujoco.MjModel | None = None) -> None:
@@ -84,6 +90,8 @@ class TrialState:
         # collision is judged on what the robot did.
         self._alone_model = alone_model if alone_model is not None else self._build_alone_model()
         self._alone = mujoco.MjData(self._alone_model)
+        self._alone_fresh = False
+        self._scene_model_key: str | None = None  # bench.sim.scene_cache.scene_key, when first needed
         # Each object's body, geoms, free joint and hull points, here and in the robot-free copy.
         self.object_bodies = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, b) for b in self._body_names()]
         self.object_geoms = [np.flatnonzero(self.model.geom_bodyid == b) for b in self.object_bodies]
@@ -157,6 +165,7 @@ class TrialState:
         place_object(self.model, self.data, scene)
         mujoco.mj_resetData(self._alone_model, self._alone)
         place_object(self._alone_model, self._alone, scene)
+        self._alone_fresh = True  # the copy holds the scene as settled (moving it clears this)
         self.scene = scene
         self.sim_time = 0.0
         self._max_pen = 0.0
@@ -423,8 +432,16 @@ class TrialState:
         return out
 
     def _alone_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """The object's pose in the robot-free copy of the scene after the same time."""
+        """The object's pose in the robot-free copy of the scene after the same time (from the
+        cache when the copy still holds the settled scene: bench.sim.alone_cache)."""
         steps = int(round((self.sim_time - self._alone.time) / self._alone_model.opt.timestep))
+        if steps > 0 and self._alone_cacheable and self._alone_fresh and self._alone.time == 0.0:
+            if self._scene_model_key is None:
+                self._scene_model_key = scene_key(self.obj, self.scene_cfg)
+            return cached_alone_pose(self._scene_model_key, self.scene, steps, lambda: self._step_alone(steps))
+        return self._step_alone(steps)
+
+    def _step_alone(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
         if steps > 0:
             mujoco.mj_step(self._alone_model, self._alone, nstep=steps)
         adr = self._alone_adr
