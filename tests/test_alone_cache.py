@@ -30,9 +30,15 @@ def test_a_cached_pose_gives_the_record_stepping_gives(shapes, tmp_path, monkeyp
     monkeypatch.delenv("GRASPBENCH_ALONE_CACHE")
     first = _record(env, scene, line)  # steps the copy and stores its pose
     assert env._alone.time > 0
-    again = _record(env, scene, line)  # reads it: the copy is not stepped
-    assert env._alone.time == 0.0
+    again = _record(env, scene, line)  # reads it: the copy is not stepped, nor even placed
+    assert not env._alone_placed
     assert stepped["success"] and first == stepped and again == stepped
+
+    def unread_model():
+        raise AssertionError("the robot-free model was read")
+
+    fresh = TrialEnv(box, SceneConfig(), TrialConfig(robot="floating"), alone_model=unread_model)
+    assert _record(fresh, scene, line) == stepped  # a run on cached poses never reads the model
     assert len(list((tmp_path / "alone").rglob("*.json"))) == 1
 
 
@@ -53,7 +59,7 @@ def test_the_cached_pose_is_the_stepped_pose_to_the_bit(shapes, tmp_path, monkey
     monkeypatch.delenv("GRASPBENCH_ALONE_CACHE")
     for t, expected in stepped.items():
         assert pose_after(t) == expected  # stored
-        assert pose_after(t) == expected and env._alone.time == 0.0  # read
+        assert pose_after(t) == expected and not env._alone_placed  # read: the copy is not even placed
     assert len(list((tmp_path / "alone").rglob("*.json"))) == 2  # one per step count
 
 

@@ -140,14 +140,17 @@ def test_the_physics_limit_recorder_replays_both_time_steps_exactly(tmp_path, mo
     library); the squeeze's step must replay as it ran."""
     from bench.engine.benchmark import RunConfig, run_benchmark
     from bench.execution import ExecConfig
-    from bench.measure.perf import recording, replay
+    from bench.measure.perf import recording, replay, robot_free
 
+    monkeypatch.setenv("GRASPBENCH_ALONE_CACHE", "off")  # the robot-free copy is stepped: on the tape
     with recording() as tape:
         run_benchmark(RunConfig(policy="centroid", objects="shapes", limit=1, poses=1, robot="floating"),
                       tmp_path / "run", execution=ExecConfig(workers=0), show_progress=False)
     assert {s.timestep for s in tape.segments} == {0.001, 0.0005}
     _, exact, steps = replay(tape)
-    assert exact == 1.0 and steps > 1000
+    # the copy's steps are left out: a timed run after the recording one reads its poses
+    trial_steps = sum(sum(s.nsteps) for s in tape.segments if not robot_free(s))
+    assert exact == 1.0 and steps == trial_steps > 1000 and any(robot_free(s) for s in tape.segments)
     from bench.sim.trial import compiled
 
     monkeypatch.setattr(compiled, "library", lambda: None)  # the Python loop replays the same steps as exactly

@@ -5,7 +5,9 @@
 Writes OUT/perf.json and OUT/perf.md (the README quotes the table). Measured:
 - physics limit: the trial phases' own mj_step calls, recorded during a run and replayed
   alone (same models, same start states, same controls: the replay ends in the same states),
-  as trials per minute on one core;
+  as trials per minute on one core. The robot-free copy's steps (the pose a collision is
+  judged against) are recorded but left out: the recording run stores those poses
+  (bench.sim.alone_cache) and the timed runs read them, so they step none;
 - end to end: `bench run` with `centroid` and 1 worker (observations saved, as by default),
   wall clock from start to summary (worker start-up included), and its ratio to the physics
   limit; the same with 2 workers, and the speed-up. These runs find the scenes, models and
@@ -120,18 +122,25 @@ def recording() -> Iterator[_Tape]:
             os.environ["GRASPBENCH_COMPILED_LOOP"] = old
 
 
+def robot_free(seg: _Segment) -> bool:
+    """A segment of the robot-free copy (the scene model: no actuators), not of a trial model."""
+    return seg.model.nu == 0
+
+
 def replay(tape: _Tape) -> tuple[float, float, int]:
-    """Seconds to replay every segment (plain stepping), the fraction that ended in the
+    """Seconds to replay every trial segment (plain stepping), the fraction that ended in the
     recorded state, and the number of steps. The steps run in C (steploop.c's gb_replay: the
     controls, the joint ranges where they changed, mj_step), so the limit carries no Python per
-    step; without the compiled library, in a Python loop (a limit a few percent lower)."""
+    step; without the compiled library, in a Python loop (a limit a few percent lower). The
+    robot-free copy's segments are left out (module docstring)."""
     from bench.sim.trial import compiled
 
     lib = compiled.library()
     datas: dict[int, mujoco.MjData] = {}
     exact, steps, seconds = 0, 0, 0.0
     end = np.empty(0)
-    for seg in tape.segments:
+    segments = [seg for seg in tape.segments if not robot_free(seg)]
+    for seg in segments:
         d = datas.setdefault(id(seg.model), mujoco.MjData(seg.model))
         mujoco.mj_setState(seg.model, d, seg.start, _START)
         seg.model.opt.timestep = seg.timestep
@@ -163,7 +172,7 @@ def replay(tape: _Tape) -> tuple[float, float, int]:
         end = np.empty(mujoco.mj_stateSize(seg.model, _PHYSICS))
         mujoco.mj_getState(seg.model, d, end, _PHYSICS)
         exact += bool(np.array_equal(end, seg.end))
-    return seconds, exact / max(1, len(tape.segments)), steps
+    return seconds, exact / max(1, len(segments)), steps
 
 
 def _trials(out: Path) -> int:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 import tempfile
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -26,12 +27,22 @@ def model_key(made_from: list) -> str:
     return hashlib.sha256(doc.encode()).hexdigest()[:32]
 
 
+def is_cached(made_from: list) -> bool:
+    """Whether the model of `made_from` has an entry (not yet checked: a damaged one is found,
+    reported and rebuilt when it is read)."""
+    return cache_enabled("model") and _entry_path(model_key(made_from)).is_file()
+
+
+def _entry_path(key: str) -> Path:
+    return cache_root() / "models" / key[:2] / f"{key}.mjb"
+
+
 def compile_cached(spec: mujoco.MjSpec, made_from: list) -> mujoco.MjModel:
     """spec.compile(), or the same model from the cache; `made_from`: everything the spec
     was built from (JSON-able), which with the code and MuJoCo's version is the key."""
     if not cache_enabled("model"):
         return spec.compile()
-    path = cache_root() / "models" / (key := model_key(made_from))[:2] / f"{key}.mjb"
+    path = _entry_path(key := model_key(made_from))
     cached = load_entry(path, key, _from_mjb, "a MuJoCo model")
     if cached is not None:
         return cached

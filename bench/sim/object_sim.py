@@ -1,8 +1,10 @@
 """The one way to open an object for trials: `ObjectSim.open(spec, scene_cfg, trial_cfg)`.
 
-Opening builds the object (validated, normalised, decomposed: bench.objects), compiles its
-robot-free scene model once (from the model cache when it was compiled before) and keeps
-it. Then, for any number of seeds and gripper settings:
+Opening builds the object (validated, normalised, decomposed: bench.objects) and compiles its
+robot-free scene model once; when that model was compiled before (it is in the model cache),
+it is read only when something needs it: settling a scene that is not cached, or stepping the
+robot-free copy whose pose is not cached (bench.sim.alone_cache). A run on cached scenes never
+reads it. Then, for any number of seeds and gripper settings:
 - `scene(seed)`: the settled scene, from the settled-scene cache (bench.sim.scene_cache);
 - `env(jaw=None, trial=None)`: a TrialEnv per trial setting (each jaw size is one), compiled
   on first use and kept; every one shares the robot-free model, which judges collisions;
@@ -23,8 +25,9 @@ from bench.objects.asset import SimObject, build_object
 from bench.objects.sets import ObjectSpec
 from bench.policy import Observation
 from bench.provenance import object_hash
+from bench.sim.model_cache import is_cached
 from bench.sim.observation import observe, place_object
-from bench.sim.scene import Scene, SceneConfig, build_scene_model
+from bench.sim.scene import Scene, SceneConfig, build_scene_model, scene_model_inputs
 from bench.sim.scene_cache import scene_key, settled_scene
 from bench.sim.trial import TrialConfig, TrialEnv
 
@@ -34,10 +37,9 @@ class ObjectSim:
     obj: SimObject
     scene_cfg: SceneConfig
     trial_cfg: TrialConfig
-    scene_spec: mujoco.MjSpec  # the robot-free scene (table, camera, object), for `bench scene`'s XML
-    scene_model: mujoco.MjModel
     scene_key: str  # bench.sim.scene_cache.scene_key: the key its settled scenes share
     asset_hash: str  # bench.provenance.object_hash: what the object was, as simulated
+    _scene: tuple[mujoco.MjSpec, mujoco.MjModel] | None = None  # build_scene_model's, when built
     _envs: dict[TrialConfig, TrialEnv] = field(default_factory=dict)
 
     @classmethod
@@ -46,13 +48,29 @@ class ObjectSim:
         """Build and compile one object; a BenchError (MeshError) when it cannot be simulated."""
         scene_cfg = scene_cfg or SceneConfig()
         obj = build_object(spec)
-        scene_spec, model = build_scene_model(obj, scene_cfg)
-        return cls(obj, scene_cfg, trial_cfg or TrialConfig(), scene_spec, model, scene_key(obj, scene_cfg),
-                   object_hash(obj))
+        sim = cls(obj, scene_cfg, trial_cfg or TrialConfig(), scene_key(obj, scene_cfg), object_hash(obj))
+        if not is_cached(scene_model_inputs(obj, scene_cfg)):
+            sim._built_scene()  # compiled here: a model that does not compile is this object's error
+        return sim
+
+    def _built_scene(self) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
+        if self._scene is None:
+            self._scene = build_scene_model(self.obj, self.scene_cfg)
+        return self._scene
+
+    @property
+    def scene_model(self) -> mujoco.MjModel:
+        """The robot-free scene model (table, camera, object), read or compiled on first use."""
+        return self._built_scene()[1]
+
+    @property
+    def scene_spec(self) -> mujoco.MjSpec:
+        """The robot-free scene's spec, for `bench scene`'s XML."""
+        return self._built_scene()[0]
 
     def scene(self, seed: int) -> Scene:
         """The scene of `seed`, settled (UnsettledScene when the object never comes to rest)."""
-        return settled_scene(self.obj, seed, self.scene_cfg, self.scene_model, self.scene_key)
+        return settled_scene(self.obj, seed, self.scene_cfg, lambda: self.scene_model, self.scene_key)
 
     def env(self, jaw: float | None = None, trial: TrialConfig | None = None) -> TrialEnv:
         """The TrialEnv of `trial` (default: the one opened with) with the finger width `jaw`
@@ -61,7 +79,7 @@ class ObjectSim:
         if jaw is not None and jaw != cfg.gripper.jaw:
             cfg = replace(cfg, gripper=replace(cfg.gripper, jaw=jaw))
         if cfg not in self._envs:
-            self._envs[cfg] = TrialEnv(self.obj, self.scene_cfg, cfg, alone_model=self.scene_model)
+            self._envs[cfg] = TrialEnv(self.obj, self.scene_cfg, cfg, alone_model=lambda: self.scene_model)
         return self._envs[cfg]
 
     def observe(self, seed: int, jaw: float | None = None) -> tuple[Scene, Observation]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -27,11 +28,18 @@ def scene_key(obj: SimObject, cfg: SceneConfig) -> str:
     return model_key(scene_model_inputs(obj, cfg))
 
 
-def settled_scene(obj: SimObject, seed: int, cfg: SceneConfig, model: mujoco.MjModel, object_key: str) -> Scene:
+def settled_scene(obj: SimObject, seed: int, cfg: SceneConfig,
+                  model: mujoco.MjModel | Callable[[], mujoco.MjModel], object_key: str) -> Scene:
     """make_scene(obj, seed, cfg, model), from the cache when this exact scene was settled
-    before; `object_key` is scene_key(obj, cfg)."""
+    before; `object_key` is scene_key(obj, cfg). `model` may be a function giving it: it is
+    then called only when the scene must be settled."""
+    if callable(model):
+        model_of = model
+    else:
+        def model_of() -> mujoco.MjModel:
+            return model
     if not cache_enabled("scene"):
-        return make_scene(obj, seed, cfg, model)
+        return make_scene(obj, seed, cfg, model_of())
     key = hashlib.sha256(f"{object_key}|{int(seed)}".encode()).hexdigest()[:32]
     path = cache_root() / "scenes" / key[:2] / f"{key}.json"
     doc = load_entry(path, key, _scene_doc, "a settled scene")
@@ -42,7 +50,7 @@ def settled_scene(obj: SimObject, seed: int, cfg: SceneConfig, model: mujoco.MjM
                      object_quat=np.array(doc["quat"], dtype=float), settled=doc["settled"],
                      settle_time=doc["settle_time"], attempts=doc["attempts"], config=cfg)
     try:
-        scene = make_scene(obj, seed, cfg, model)
+        scene = make_scene(obj, seed, cfg, model_of())
         doc = {"pos": scene.object_pos.tolist(), "quat": scene.object_quat.tolist(), "settled": scene.settled,
                "settle_time": scene.settle_time, "attempts": scene.attempts}
     except UnsettledScene as exc:

@@ -43,6 +43,7 @@ class ClutterTrialEnv(TrialEnv):
         self.instance_of_geom = np.full(ng, -1, np.int64)
         for i, g in enumerate(self.object_geoms):
             self.instance_of_geom[g] = i
+        self._alone_copy()  # every attempt steps it: loaded now
         self._alone_geoms = [np.flatnonzero(self._alone_model.geom_bodyid == b) for b in self._alone_bodies]
         self.first_touch: int | None = None
         self.lift_heights: list[float] = []

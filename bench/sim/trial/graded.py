@@ -165,7 +165,7 @@ def resettle(env: TrialEnv) -> None:
     """Let a moved object come to rest (the arm parked), then give the robot-free copy the
     same state and start the trial's clock there, as a nominal trial starts from rest."""
     env.wait_until_at_rest(RESETTLE_CAP_S)
-    a, adr = env._alone, env._alone_adr
+    a, adr = env._alone_copy(), env._alone_adr
     env._alone_fresh = False  # no longer the settled scene's copy (bench.sim.alone_cache)
     a.qpos[adr:adr + 7] = env.data.qpos[env.obj_adr:env.obj_adr + 7]
     a.qvel[:] = 0.0

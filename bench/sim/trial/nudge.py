@@ -35,6 +35,7 @@ def move_object(env: TrialState, shift: np.ndarray, angle: float) -> None:
     shift it by `shift` (metres), in the scene and in its robot-free copy alike."""
     qz = np.array([np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2)])
     Rz = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
+    env._alone_copy()  # loaded and holding the scene, to be moved with it
     env._alone_fresh = False  # the copy no longer holds the settled scene (bench.sim.alone_cache)
     for model, data, body, adr in ((env.model, env.data, env.obj_body, env.obj_adr),
                                    (env._alone_model, env._alone, env._alone_body, env._alone_adr)):

@@ -50,9 +50,9 @@ class TrialState:
     _alone_cacheable = True
 
     def __init__(self, obj: SimObject, scene_cfg: SceneConfig, trial_cfg: TrialConfig,
-                 alone_model: mujoco.MjModel | None = None) -> None:
-        """`alone_model`: build_scene_model(obj, scene_cfg)'s model, when the caller has it
-        (one compile less per object)."""
+                 alone_model: mujoco.MjModel | Callable[[], mujoco.MjModel] | None = None) -> None:
+        """`alone_model`: build_scene_model(obj, scene_cfg)'s model, or a function that gives it,
+        when the caller has it (one compile less per object)."""
         self.obj, self.scene_cfg, self.cfg = obj, scene_cfg, trial_cfg
         spec = self._world_spec()
         self.robot: Robot = make_robot(trial_cfg.robot)
@@ -87,9 +87,12 @@ class TrialState:
         self._is_robot_list = self._is_robot.tolist()
         self._contact_bits_list = bits.tolist()
         # The same scene without the robot: what the object does on its own, so that a
-        # collision is judged on what the robot did.
-        self._alone_model = alone_model if alone_model is not None else self._build_alone_model()
-        self._alone = mujoco.MjData(self._alone_model)
+        # collision is judged on what the robot did. Loaded when first stepped (_alone_copy): a
+        # trial whose robot-free pose is cached (bench.sim.alone_cache) never reads that model.
+        self._alone_source = alone_model
+        self._alone_model: mujoco.MjModel | None = None
+        self._alone: mujoco.MjData | None = None
+        self._alone_placed = True  # the copy holds the last reset's scene (nothing to place yet)
         self._alone_fresh = False
         self._scene_model_key: str | None = None  # bench.sim.scene_cache.scene_key, when first needed
         # Each object's body, geoms, free joint and hull points, here and in the robot-free copy.
@@ -98,10 +101,6 @@ class TrialState:
         self.object_adrs = [int(self.model.jnt_qposadr[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT,
                                                                           f"{b}_free")]) for b in self._body_names()]
         self.object_hulls = [np.concatenate(o.hulls) for o in self._objects()]
-        self._alone_bodies = [mujoco.mj_name2id(self._alone_model, mujoco.mjtObj.mjOBJ_BODY, b)
-                              for b in self._body_names()]
-        self._alone_adrs = [int(self._alone_model.jnt_qposadr[mujoco.mj_name2id(
-            self._alone_model, mujoco.mjtObj.mjOBJ_JOINT, f"{b}_free")]) for b in self._body_names()]
         self.focus([0])
         self.target = np.zeros(0)
         self.scene: Scene | None = None
@@ -129,6 +128,22 @@ class TrialState:
     def _build_alone_model(self) -> mujoco.MjModel:
         return build_scene_model(self.obj, self.scene_cfg)[1]
 
+    def _alone_copy(self) -> mujoco.MjData:
+        """The robot-free copy, loaded, holding the last reset's scene (or what moved it since)."""
+        if self._alone_model is None:
+            source = self._alone_source
+            model = source() if callable(source) else source if source is not None else self._build_alone_model()
+            self._alone_model, self._alone = model, mujoco.MjData(model)
+            self._alone_bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in self._body_names()]
+            self._alone_adrs = [int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"{b}_free")])
+                                for b in self._body_names()]
+            self._alone_body, self._alone_adr = self._alone_bodies[self.primary], self._alone_adrs[self.primary]
+        if not self._alone_placed:
+            mujoco.mj_resetData(self._alone_model, self._alone)
+            place_object(self._alone_model, self._alone, self.scene)
+            self._alone_placed = True
+        return self._alone
+
     def _body_names(self) -> list[str]:
         return [OBJECT_BODY]
 
@@ -150,8 +165,9 @@ class TrialState:
         self.obj_adr = self.object_adrs[primary]
         self.obj_body = self.object_bodies[primary]
         self._hull_points = self.object_hulls[primary]
-        self._alone_body = self._alone_bodies[primary]
-        self._alone_adr = self._alone_adrs[primary]
+        if self._alone_model is not None:
+            self._alone_body = self._alone_bodies[primary]
+            self._alone_adr = self._alone_adrs[primary]
 
 
     # --- state -------------------------------------------------------------------------
@@ -163,8 +179,7 @@ class TrialState:
         self.data.ctrl[self.grip.actuator] = 0.0
         self.data.qpos[list(self.grip.finger_qpos)] = self.cfg.gripper.max_opening / 2
         place_object(self.model, self.data, scene)
-        mujoco.mj_resetData(self._alone_model, self._alone)
-        place_object(self._alone_model, self._alone, scene)
+        self._alone_placed = False  # placed in the robot-free copy when that is first needed
         self._alone_fresh = True  # the copy holds the scene as settled (moving it clears this)
         self.scene = scene
         self.sim_time = 0.0
@@ -434,14 +449,18 @@ class TrialState:
     def _alone_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """The object's pose in the robot-free copy of the scene after the same time (from the
         cache when the copy still holds the settled scene: bench.sim.alone_cache)."""
-        steps = int(round((self.sim_time - self._alone.time) / self._alone_model.opt.timestep))
-        if steps > 0 and self._alone_cacheable and self._alone_fresh and self._alone.time == 0.0:
-            if self._scene_model_key is None:
-                self._scene_model_key = scene_key(self.obj, self.scene_cfg)
-            return cached_alone_pose(self._scene_model_key, self.scene, steps, lambda: self._step_alone(steps))
-        return self._step_alone(steps)
+        if self._alone_cacheable and self._alone_fresh and (not self._alone_placed or self._alone.time == 0.0):
+            # the copy still holds the settled scene at time 0 (the scene model's own timestep)
+            steps = int(round((self.sim_time - 0.0) / self.scene_cfg.physics.timestep))
+            if steps > 0:
+                if self._scene_model_key is None:
+                    self._scene_model_key = scene_key(self.obj, self.scene_cfg)
+                return cached_alone_pose(self._scene_model_key, self.scene, steps, lambda: self._step_alone(steps))
+        alone = self._alone_copy()
+        return self._step_alone(int(round((self.sim_time - alone.time) / self._alone_model.opt.timestep)))
 
     def _step_alone(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        self._alone_copy()
         if steps > 0:
             mujoco.mj_step(self._alone_model, self._alone, nstep=steps)
         adr = self._alone_adr
