@@ -139,15 +139,15 @@ class UR5:
         lam = 1e-2
         err = self._error(model, q, position, rotation)
         for _ in range(iters):
-            if np.linalg.norm(err[:3]) < tol_pos and np.linalg.norm(err[3:]) < tol_rot:
+            if _norm(err[:3]) < tol_pos and _norm(err[3:]) < tol_rot:
                 return q
             mujoco.mj_comPos(model, d)
             mujoco.mj_jacSite(model, d, jacp, jacr, self._site)
             J = np.vstack([jacp[:, self._dadr], jacr[:, self._dadr]])
-            dq = np.linalg.solve(J.T @ J + lam * np.eye(6), J.T @ err)
+            dq = np.linalg.solve(J.T @ J + lam * _EYE6, J.T @ err)
             q_new = np.clip(q + dq, self._lo, self._hi)
             err_new = self._error(model, q_new, position, rotation)
-            if np.linalg.norm(err_new) < np.linalg.norm(err):
+            if _norm(err_new) < _norm(err):
                 q, err, lam = q_new, err_new, max(lam * 0.5, 1e-4)
             else:
                 lam *= 4.0
@@ -155,3 +155,12 @@ class UR5:
                 if lam > 1e4:
                     return None
         return None
+
+
+_EYE6 = np.eye(6)
+
+
+def _norm(v: np.ndarray) -> float:
+    """np.linalg.norm of a 1-D float vector, computed as it computes it (the square root of
+    v.dot(v)), without its argument handling: the IK calls it 14,000 times in 40 trials."""
+    return math.sqrt(v.dot(v))
