@@ -17,12 +17,17 @@ def _record(env: TrialEnv, scene, line: str) -> dict:
     return {k: v for k, v in result.to_dict().items() if k != "timings"}
 
 
-def test_a_cached_pose_gives_the_record_stepping_gives(shapes, tmp_path, monkeypatch):
+def _box_grasp(shapes, tmp_path, monkeypatch):
+    """The 4 x 6 x 14 cm box's settled scene and a grasp across it that succeeds, on an empty cache."""
     monkeypatch.setenv("GRASPBENCH_CACHE", str(tmp_path))
     box = shapes["box_4x6x14"]
     scene = make_scene(box, 0)
     (short, axis), _ = horizontal_axes(scene, box.extents)
-    line = line_across(scene, axis, short + 0.01)
+    return box, scene, line_across(scene, axis, short + 0.01)
+
+
+def test_a_cached_pose_gives_the_record_stepping_gives(shapes, tmp_path, monkeypatch):
+    box, scene, line = _box_grasp(shapes, tmp_path, monkeypatch)
     env = TrialEnv(box, SceneConfig(), TrialConfig(robot="floating"))
     monkeypatch.setenv("GRASPBENCH_ALONE_CACHE", "off")
     stepped = _record(env, scene, line)
@@ -64,11 +69,7 @@ def test_the_cached_pose_is_the_stepped_pose_to_the_bit(shapes, tmp_path, monkey
 
 
 def test_a_nudged_copy_is_stepped_not_read(shapes, tmp_path, monkeypatch):
-    monkeypatch.setenv("GRASPBENCH_CACHE", str(tmp_path))
-    box = shapes["box_4x6x14"]
-    scene = make_scene(box, 0)
-    (short, axis), _ = horizontal_axes(scene, box.extents)
-    line = line_across(scene, axis, short + 0.01)
+    box, scene, line = _box_grasp(shapes, tmp_path, monkeypatch)
     plain = TrialEnv(box, SceneConfig(), TrialConfig(robot="floating"))
     _record(plain, scene, line)  # the unmoved scene's entry exists
     nudged = TrialEnv(box, SceneConfig(), replace(TrialConfig(robot="floating"), nudge="push"))

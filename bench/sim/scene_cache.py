@@ -33,11 +33,7 @@ def settled_scene(obj: SimObject, seed: int, cfg: SceneConfig,
     """make_scene(obj, seed, cfg, model), from the cache when this exact scene was settled
     before; `object_key` is scene_key(obj, cfg). `model` may be a function giving it: it is
     then called only when the scene must be settled."""
-    if callable(model):
-        model_of = model
-    else:
-        def model_of() -> mujoco.MjModel:
-            return model
+    model_of = model if callable(model) else lambda: model
     if not cache_enabled("scene"):
         return make_scene(obj, seed, cfg, model_of())
     key = hashlib.sha256(f"{object_key}|{int(seed)}".encode()).hexdigest()[:32]

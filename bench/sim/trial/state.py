@@ -451,7 +451,7 @@ class TrialState:
         cache when the copy still holds the settled scene: bench.sim.alone_cache)."""
         if self._alone_cacheable and self._alone_fresh and (not self._alone_placed or self._alone.time == 0.0):
             # the copy still holds the settled scene at time 0 (the scene model's own timestep)
-            steps = int(round((self.sim_time - 0.0) / self.scene_cfg.physics.timestep))
+            steps = int(round(self.sim_time / self.scene_cfg.physics.timestep))
             if steps > 0:
                 if self._scene_model_key is None:
                     self._scene_model_key = scene_key(self.obj, self.scene_cfg)
