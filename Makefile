@@ -125,11 +125,13 @@ train-stereo: setup
 # OUT/checkpoint.pt.parts/, which can be committed so that another machine resumes the run.
 BACKBONE ?= resnet18
 WIDTH ?=
+# DEPTH=mixed trains on the stereo depth of half the images too (as make train-stereo), so one run answers both #33 and #36
+DEPTH ?=
 train-ddnet-large: setup
 	$(BIN)/bench train ddnet --data $(DATA) --data $(HOUSEHOLD) --epochs 50 --warmup-epochs 1 --decay cosine \
 	  --decay-epochs 50 --snapshot-every 10 --threads 2 --model-opt backbone=$(BACKBONE) \
-	  $(if $(WIDTH),--model-opt width=$(WIDTH)) --out results/train/ddnet-$(BACKBONE)$(if $(WIDTH),-w$(WIDTH)) \
-	  $(if $(RESUME),--resume)
+	  $(if $(WIDTH),--model-opt width=$(WIDTH)) $(if $(DEPTH),--depth $(DEPTH)) \
+	  --out results/train/ddnet-$(BACKBONE)$(if $(WIDTH),-w$(WIDTH))$(if $(DEPTH),-$(DEPTH)) $(if $(RESUME),--resume)
 train-ddnet-inputs: setup
 	for m in depth gd; do $(BIN)/bench train ddnet --data $(DATA) --data $(HOUSEHOLD) --epochs 50 --warmup-epochs 1 \
 	  --decay cosine --decay-epochs 50 --snapshot-every 10 --threads 2 --model-opt input_mode=$$m \
