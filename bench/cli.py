@@ -245,7 +245,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--depth", default="perfect", choices=["perfect", "stereo", "both"],
                    help="the depth the validation runs give the policy: perfect (default), stereo (the data set's "
                         "stereo head), or both (each candidate's successes summed over the two)")
-    p.add_argument("--install", action="store_true", help="copy the chosen weights into policies/POLICY/weights/")
+    p.add_argument("--against-shipped", action="store_true",
+                   help="also run the shipped weights on the same scenes and compare the chosen ones with them (paired)")
+    p.add_argument("--install", action="store_true",
+                   help="copy the chosen weights into policies/POLICY/weights/ if they beat the shipped ones there "
+                        "(paired, p < 0.05; implies --against-shipped)")
+    p.add_argument("--force", action="store_true", help="with --install: install even if they do not beat them")
     add_execution(p)
     p = sub.add_parser("compare", help=_help("compare"))
     p.add_argument("run_a")

@@ -86,6 +86,22 @@ def test_snapshots_resumes_and_selection_by_simulated_success(shapes_data, tmp_p
         assert r["successes"] >= doc["candidates"][label]["successes"]  # the perfect runs' successes and more
     assert "depth" not in doc  # a perfect-depth selection's record is as it was
 
+    # --install: the shipped weights run on the same scenes; two scenes a depth cannot make a significant win,
+    # so nothing is installed, and the record holds the paired comparison at each depth.
+    from bench.policy import import_factory, resolve_policy
+
+    shipped = Path(import_factory("ddnet", resolve_policy("ddnet")[0]).shipped) / "model.safetensors"
+    before = shipped.read_bytes()
+    assert main(["select", "ddnet", str(run), "--data", str(shapes_data), "--min-scenes", "2", "--workers", "0",
+                 "--depth", "both", "--install"]) == 2
+    assert "do not beat the shipped ones" in capsys.readouterr().err and shipped.read_bytes() == before
+    vs = json.loads((run / "selection.json").read_text())
+    assert vs["shipped"]["runs"] == [str(run / "selection" / "shipped"), str(run / "selection-stereo" / "shipped")]
+    assert set(vs["candidates"]) == set(both["candidates"])  # the shipped weights are never a candidate
+    assert vs["chosen_vs_shipped"]["beats"] is False and set(vs["chosen_vs_shipped"]["by_depth"]) == {"perfect", "stereo"}
+    assert sum(d["chosen_only"] for d in vs["chosen_vs_shipped"]["by_depth"].values()) == \
+        vs["chosen_vs_shipped"]["chosen_only"] <= 2 * scenes
+
 
 def test_selection_needs_snapshots(tmp_path, shapes_data):
     from bench.engine import selection

@@ -7,7 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
-from bench.engine.selection import SelectConfig, select
+from bench.engine.selection import BEATS_P, SelectConfig, select
 from bench.errors import BenchError
 
 
@@ -19,7 +19,10 @@ def main(args: argparse.Namespace) -> int:
         raise BenchError(f"no training task for '{args.policy}' (trainable: {', '.join(TRAINERS)})")
     cfg = SelectConfig(split=args.split, min_scenes=args.min_scenes, robot=args.robot, seed=args.seed, depth=args.depth)
     data = [Path(d) for d in args.data]
-    doc = select(args.policy, Path(args.run), data if len(data) > 1 else data[0], cfg, execution=execution_config(args))
+    shipped = Path(import_factory(args.policy, resolve_policy(args.policy)[0]).shipped)
+    against = shipped if (args.against_shipped or args.install) else None
+    doc = select(args.policy, Path(args.run), data if len(data) > 1 else data[0], cfg, execution=execution_config(args),
+                 against=against)
     for label, r in doc["candidates"].items():
         print(f"{label}: {r['successes']}/{r['trials']}")
     scenes = "; ".join(f"{v['data']}: {v['validation_objects']} validation objects x {v['poses']} poses"
@@ -28,10 +31,20 @@ def main(args: argparse.Namespace) -> int:
     print(f"chosen: {doc['chosen']} (epoch {doc['chosen_epoch']}); {scenes}; weights in {Path(args.run) / 'selected'}/")
     if "chosen_vs_final" in doc:
         print("against the final epoch: " + json.dumps(doc["chosen_vs_final"]))
+    if against is not None:
+        vs, them = doc["chosen_vs_shipped"], doc["shipped"]
+        print(f"the shipped weights: {them['successes']}/{them['trials']}; chosen-only:shipped-only "
+              f"{vs['chosen_only']}:{vs['shipped_only']}, p = {vs['p_value']:.2g}"
+              + ("" if len(vs["by_depth"]) < 2 else " (" + "; ".join(
+                  f"{d}: {v['chosen_only']}:{v['shipped_only']}, p = {v['p_value']:.2g}"
+                  for d, v in vs["by_depth"].items()) + ")"))
     if args.install:
         from bench.storage import install_weights
 
-        target = Path(import_factory(args.policy, resolve_policy(args.policy)[0]).shipped)
-        install_weights(Path(args.run) / "selected", target)
-        print(f"installed the weights into {target}/")
+        if not doc["chosen_vs_shipped"]["beats"] and not args.force:
+            raise BenchError(f"{args.run}: the chosen weights do not beat the shipped ones on the validation scenes "
+                             f"(more scenes only they grasp, p < {BEATS_P}); not installed (they are in "
+                             f"{Path(args.run) / 'selected'}/; --force installs them anyway)")
+        install_weights(Path(args.run) / "selected", shipped)
+        print(f"installed the weights into {shipped}/")
     return 0

@@ -28,6 +28,8 @@ from bench.errors import BenchError
 SELECTION_FILE = "selection.json"
 DEPTHS = ("perfect", "stereo", "both")
 SELECTION_FOLDERS = {"perfect": "selection", "stereo": "selection-stereo"}  # RUN/<folder>/..., one per depth
+AGAINST_LABEL = "shipped"  # the incumbent's runs: RUN/<folder>/[SET/]shipped, never a candidate
+BEATS_P = 0.05  # install only weights better than the shipped ones at this significance (paired)
 # The names of policies.training's files (its loop is not imported: the harness starts without torch;
 # bench.storage, which lists and copies weights, imports none).
 SNAPSHOTS, WEIGHTS_FILE, CONFIG_FILE, RECORD_FILE = "snapshots", "model.safetensors", "config.json", "training.json"
@@ -128,31 +130,19 @@ def run_on_validation(base, weights: Path, out: Path, show_progress: bool = True
 
 
 def select(policy: str, run: Path, data: Path | list[Path], cfg: SelectConfig, show_progress: bool = True,
-           execution=None) -> dict:
+           execution=None, against: Path | None = None) -> dict:
     """Run every candidate on the same validation scenes, pick one, export it (module docstring).
     `data`: one data set or several; `execution`: a bench.execution.ExecConfig (workers), which
-    changes no result."""
-    from bench.results.compare import compare_runs
+    changes no result; `against`: a weights folder (the shipped one) also run on those scenes, not a
+    candidate: the record gets the chosen weights' paired comparison with it (`chosen_vs_shipped`)."""
     from bench.stats import mcnemar_exact
 
     run = Path(run)
     sets = [Path(d) for d in data] if isinstance(data, (list, tuple)) else [Path(data)]
     found = candidates(run)
     bases = [(d, depth, *validation_config(policy, d, cfg, depth)) for d in sets for depth in cfg.depths()]
-    results: dict[str, dict] = {}
-    for label, weights in found.items():
-        r = {"weights": str(weights), "runs": [], "successes": 0, "trials": 0, "unsettled": 0}
-        for d, depth, base, _ in bases:
-            out = run / SELECTION_FOLDERS[depth] / (label if len(sets) == 1 else f"{d.name}/{label}")
-            summary = run_on_validation(base, weights, out, show_progress, execution)
-            if summary.get("crashed"):  # a harness fault must not decide between two snapshots
-                raise BenchError(f"{out}: {summary['crashed']} trials crashed (see its trials.jsonl); run the same "
-                                 "command again to retry them")
-            r["runs"].append(str(out))
-            r["successes"] += summary["successes"]
-            r["trials"] += summary["trials"]
-            r["unsettled"] += len(summary.get("unsettled_scenes", []))
-        results[label] = r
+    results = {label: _run_candidate(label, weights, run, bases, len(sets) > 1, show_progress, execution)
+               for label, weights in found.items()}
     order = sorted(results, key=lambda k: (results[k]["successes"], _epoch_of(k, run)))
     chosen = order[-1]
     doc = {"policy": policy, "data": [str(d) for d in sets] if len(sets) > 1 else str(sets[0]), "split": cfg.split,
@@ -167,14 +157,59 @@ def select(policy: str, run: Path, data: Path | list[Path], cfg: SelectConfig, s
     if final is not None and final != "final":
         doc["final_is"] = final  # the final export is this snapshot's weights: run once, under its label
     if final is not None and chosen != final:
-        pairs = [compare_runs(Path(a), Path(b), allow_partial=True)
-                 for a, b in zip(results[chosen]["runs"], results[final]["runs"])]
-        chosen_only, final_only = sum(c["table"]["a_only"] for c in pairs), sum(c["table"]["b_only"] for c in pairs)
+        chosen_only, final_only = _discordant(results[chosen]["runs"], results[final]["runs"])
         doc["chosen_vs_final"] = {"p_value": mcnemar_exact(chosen_only, final_only), "chosen_only": chosen_only,
                                   "final_only": final_only}
+    if against is not None:  # the incumbent on the same scenes: is the chosen one better (paired)?
+        shipped = _run_candidate(AGAINST_LABEL, Path(against), run, bases, len(sets) > 1, show_progress, execution)
+        doc[AGAINST_LABEL] = shipped
+        doc[f"chosen_vs_{AGAINST_LABEL}"] = paired_against(results[chosen], shipped, bases)
     _export(found[chosen], run, doc)
     (run / SELECTION_FILE).write_text(json.dumps(doc, indent=2) + "\n")
     return doc
+
+
+def _run_candidate(label: str, weights: Path, run: Path, bases: list, several_sets: bool, show_progress: bool,
+                   execution) -> dict:
+    """One set of weights on every validation run (RUN/<depth folder>/[SET/]LABEL); its summed record."""
+    r = {"weights": str(weights), "runs": [], "successes": 0, "trials": 0, "unsettled": 0}
+    for d, depth, base, _ in bases:
+        out = run / SELECTION_FOLDERS[depth] / (f"{d.name}/{label}" if several_sets else label)
+        summary = run_on_validation(base, weights, out, show_progress, execution)
+        if summary.get("crashed"):  # a harness fault must not decide between two sets of weights
+            raise BenchError(f"{out}: {summary['crashed']} trials crashed (see its trials.jsonl); run the same "
+                             "command again to retry them")
+        r["runs"].append(str(out))
+        r["successes"] += summary["successes"]
+        r["trials"] += summary["trials"]
+        r["unsettled"] += len(summary.get("unsettled_scenes", []))
+    return r
+
+
+def _discordant(runs_a: list[str], runs_b: list[str]) -> tuple[int, int]:
+    """Scenes only A grasps and scenes only B grasps, summed over pairs of runs on the same scenes."""
+    from bench.results.compare import compare_runs
+
+    tables = [compare_runs(Path(a), Path(b), allow_partial=True)["table"] for a, b in zip(runs_a, runs_b)]
+    return sum(t["a_only"] for t in tables), sum(t["b_only"] for t in tables)
+
+
+def paired_against(chosen: dict, other: dict, bases: list) -> dict:
+    """The chosen weights against other weights on the same validation scenes: the discordant scenes
+    (McNemar's exact test) over all runs and per depth, and whether the chosen ones win (more scenes
+    only they grasp, p < BEATS_P)."""
+    from bench.stats import mcnemar_exact
+
+    by_depth: dict[str, tuple[int, int]] = {}
+    for depth in dict.fromkeys(depth for _, depth, _, _ in bases):
+        runs = [i for i, (_, d, _, _) in enumerate(bases) if d == depth]
+        by_depth[depth] = _discordant([chosen["runs"][i] for i in runs], [other["runs"][i] for i in runs])
+    chosen_only, other_only = (sum(c[i] for c in by_depth.values()) for i in (0, 1))
+    p = mcnemar_exact(chosen_only, other_only)
+    return {"p_value": p, "chosen_only": chosen_only, f"{AGAINST_LABEL}_only": other_only,
+            "beats": chosen_only > other_only and p < BEATS_P,
+            "by_depth": {depth: {"p_value": mcnemar_exact(a, b), "chosen_only": a, f"{AGAINST_LABEL}_only": b}
+                         for depth, (a, b) in by_depth.items()}}
 
 
 def _epoch_of(label: str, run: Path) -> int:
