@@ -84,6 +84,8 @@ def test_snapshots_resumes_and_selection_by_simulated_success(shapes_data, tmp_p
         assert "stereo" in json.loads((stereo / "config.json").read_text())
         assert "stereo" not in json.loads((perfect / "config.json").read_text())
         assert r["successes"] >= doc["candidates"][label]["successes"]  # the perfect runs' successes and more
+        assert r["by_depth"]["perfect"]["successes"] == doc["candidates"][label]["successes"]
+        assert sum(d["successes"] for d in r["by_depth"].values()) == r["successes"]
     assert "depth" not in doc  # a perfect-depth selection's record is as it was
 
     # --install: the shipped weights run on the same scenes; two scenes a depth cannot make a significant win,

@@ -171,8 +171,12 @@ def select(policy: str, run: Path, data: Path | list[Path], cfg: SelectConfig, s
 
 def _run_candidate(label: str, weights: Path, run: Path, bases: list, several_sets: bool, show_progress: bool,
                    execution) -> dict:
-    """One set of weights on every validation run (RUN/<depth folder>/[SET/]LABEL); its summed record."""
+    """One set of weights on every validation run (RUN/<depth folder>/[SET/]LABEL); its summed record
+    (and each depth's, when there are two)."""
     r = {"weights": str(weights), "runs": [], "successes": 0, "trials": 0, "unsettled": 0}
+    depths = list(dict.fromkeys(depth for _, depth, _, _ in bases))
+    if len(depths) > 1:
+        r["by_depth"] = {depth: {"successes": 0, "trials": 0} for depth in depths}
     for d, depth, base, _ in bases:
         out = run / SELECTION_FOLDERS[depth] / (f"{d.name}/{label}" if several_sets else label)
         summary = run_on_validation(base, weights, out, show_progress, execution)
@@ -183,6 +187,9 @@ def _run_candidate(label: str, weights: Path, run: Path, bases: list, several_se
         r["successes"] += summary["successes"]
         r["trials"] += summary["trials"]
         r["unsettled"] += len(summary.get("unsettled_scenes", []))
+        if "by_depth" in r:
+            r["by_depth"][depth]["successes"] += summary["successes"]
+            r["by_depth"][depth]["trials"] += summary["trials"]
     return r
 
 
@@ -230,6 +237,6 @@ def _export(weights: Path, run: Path, doc: dict) -> None:
     record = json.loads(final_record.read_text()) if final_record.is_file() else {}
     record.update({"exported_epoch": doc["chosen_epoch"], "export": "selected by simulated success (bench select)",
                    "selection": {k: v for k, v in doc.items() if k != "candidates"}
-                   | {"candidates": {k: {"successes": v["successes"], "trials": v["trials"]}
+                   | {"candidates": {k: {key: v[key] for key in ("successes", "trials", "by_depth") if key in v}
                                      for k, v in doc["candidates"].items()}}})
     (target / RECORD_FILE).write_text(json.dumps(record, indent=2) + "\n")
