@@ -251,6 +251,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="copy the chosen weights into policies/POLICY/weights/ if they beat the shipped ones there "
                         "(paired, p < 0.05; implies --against-shipped)")
     p.add_argument("--force", action="store_true", help="with --install: install even if they do not beat them")
+    p.add_argument("--keep-runs", default="", metavar="DIR",
+                   help="copy the chosen (and shipped) weights' validation runs and the selection record to DIR")
     add_execution(p)
     p = sub.add_parser("compare", help=_help("compare"))
     p.add_argument("run_a")

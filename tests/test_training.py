@@ -94,8 +94,9 @@ def test_snapshots_resumes_and_selection_by_simulated_success(shapes_data, tmp_p
 
     shipped = Path(import_factory("ddnet", resolve_policy("ddnet")[0]).shipped) / "model.safetensors"
     before = shipped.read_bytes()
+    kept = tmp_path / "kept"
     assert main(["select", "ddnet", str(run), "--data", str(shapes_data), "--min-scenes", "2", "--workers", "0",
-                 "--depth", "both", "--install"]) == 2
+                 "--depth", "both", "--install", "--keep-runs", str(kept)]) == 2
     assert "do not beat the shipped ones" in capsys.readouterr().err and shipped.read_bytes() == before
     vs = json.loads((run / "selection.json").read_text())
     assert vs["shipped"]["runs"] == [str(run / "selection" / "shipped"), str(run / "selection-stereo" / "shipped")]
@@ -103,6 +104,13 @@ def test_snapshots_resumes_and_selection_by_simulated_success(shapes_data, tmp_p
     assert vs["chosen_vs_shipped"]["beats"] is False and set(vs["chosen_vs_shipped"]["by_depth"]) == {"perfect", "stereo"}
     assert sum(d["chosen_only"] for d in vs["chosen_vs_shipped"]["by_depth"].values()) == \
         vs["chosen_vs_shipped"]["chosen_only"] <= 2 * scenes
+    # --keep-runs: the chosen and shipped weights' runs, named relative to the copy, compare as the originals do.
+    copy = json.loads((kept / "selection.json").read_text())
+    from bench.results.compare import compare_runs
+
+    for a, b, c, d in zip(copy["candidates"][copy["chosen"]]["runs"], copy["shipped"]["runs"],
+                          vs["candidates"][vs["chosen"]]["runs"], vs["shipped"]["runs"]):
+        assert compare_runs(kept / a, kept / b)["table"] == compare_runs(Path(c), Path(d))["table"]
 
 
 def test_selection_needs_snapshots(tmp_path, shapes_data):

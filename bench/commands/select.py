@@ -7,7 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
-from bench.engine.selection import BEATS_P, SelectConfig, select
+from bench.engine.selection import BEATS_P, SelectConfig, keep_runs, select
 from bench.errors import BenchError
 
 
@@ -38,6 +38,9 @@ def main(args: argparse.Namespace) -> int:
               + ("" if len(vs["by_depth"]) < 2 else " (" + "; ".join(
                   f"{d}: {v['chosen_only']}:{v['shipped_only']}, p = {v['p_value']:.2g}"
                   for d, v in vs["by_depth"].items()) + ")"))
+    if args.keep_runs:
+        keep_runs(Path(args.run), doc, Path(args.keep_runs))
+        print(f"the chosen weights' validation runs{' and the shipped ones' if against else ''} copied to {args.keep_runs}/")
     if args.install:
         from bench.storage import install_weights
 

@@ -219,6 +219,25 @@ def paired_against(chosen: dict, other: dict, bases: list) -> dict:
                          for depth, (a, b) in by_depth.items()}}
 
 
+def keep_runs(run: Path, doc: dict, dest: Path) -> None:
+    """DEST/: the chosen weights' validation runs, and the shipped weights' if they ran, in RUN's layout
+    (selection/[SET/]LABEL, selection-stereo/...), with selection.json naming them relative to DEST: the
+    per-scene record a table or a paired test is remade from once RUN is gone (results/train is not
+    committed)."""
+    run, dest = Path(run), Path(dest)
+    kept = json.loads(json.dumps(doc))
+    entries = [kept["candidates"][kept["chosen"]]] + ([kept[AGAINST_LABEL]] if AGAINST_LABEL in kept else [])
+    for entry in entries:
+        for i, folder in enumerate(entry["runs"]):
+            rel = Path(folder).relative_to(run)
+            shutil.rmtree(dest / rel, ignore_errors=True)
+            shutil.copytree(folder, dest / rel)
+            entry["runs"][i] = str(rel)
+    kept["candidates"] = {k: {key: v[key] for key in ("successes", "trials", "unsettled", "by_depth") if key in v}
+                          | ({"runs": v["runs"]} if k == kept["chosen"] else {}) for k, v in kept["candidates"].items()}
+    (dest / SELECTION_FILE).write_text(json.dumps(kept, indent=2) + "\n")
+
+
 def _epoch_of(label: str, run: Path) -> int:
     if label == "final":
         record = run / "weights" / RECORD_FILE
