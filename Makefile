@@ -14,7 +14,7 @@ OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 DATA ?= data/random400
 EPOCHS ?= 40
 
-.PHONY: ddnet-inputs-results train-ddnet-large train-ddnet-inputs stereo-results bench-clutter clutter-results transfer-results setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-stability perf-judge perf-dataset byo-results graded-results graded-grid graded-grid-results sensitivity data data-household data-restore data-pack train-stereo curve-ddnet train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean docs perf-ddnet-capacity
+.PHONY: ddnet-inputs-results ddnet-large-results train-ddnet-large train-ddnet-inputs stereo-results bench-clutter clutter-results transfer-results setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-stability perf-judge perf-dataset byo-results graded-results graded-grid graded-grid-results sensitivity data data-household data-restore data-pack train-stereo curve-ddnet train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean docs perf-ddnet-capacity
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -132,6 +132,21 @@ train-ddnet-large: setup
 	  --decay-epochs 50 --snapshot-every 10 --threads 2 --model-opt backbone=$(BACKBONE) \
 	  $(if $(WIDTH),--model-opt width=$(WIDTH)) $(if $(DEPTH),--depth $(DEPTH)) \
 	  --out results/train/ddnet-$(BACKBONE)$(if $(WIDTH),-w$(WIDTH))$(if $(DEPTH),-$(DEPTH)) $(if $(RESUME),--resume)
+# The larger network measured: `bench select` on both sets' validation scenes (with both depths when it trained on
+# mixed depth) against the shipped weights, paired; its validation runs and the shipped ones kept beside the
+# weights; then YCB (UR5 with perfect and stereo depth, floating) and the test split, as the shipped baselines.
+LARGE = ddnet-$(BACKBONE)$(if $(WIDTH),-w$(WIDTH))$(if $(DEPTH),-$(DEPTH))
+CAPACITY = $(B)/ddnet-large
+ddnet-large-results: setup
+	$(BIN)/bench select ddnet results/train/$(LARGE) --data $(DATA) --data $(HOUSEHOLD) $(if $(DEPTH),--depth both) \
+	  --against-shipped --keep-runs $(CAPACITY)/$(LARGE)-validation
+	rm -rf $(CAPACITY)/$(LARGE)-weights && cp -r results/train/$(LARGE)/selected $(CAPACITY)/$(LARGE)-weights
+	w="--policy ddnet --policy-opt weights=$(CAPACITY)/$(LARGE)-weights"; \
+	$(BIN)/bench run $$w --objects ycb --robot ur5 --out $(CAPACITY)/$(LARGE)_ycb_ur5 && \
+	$(BIN)/bench run $$w --objects ycb --robot floating --out $(CAPACITY)/$(LARGE)_ycb_floating && \
+	$(BIN)/bench run $$w --objects random --split $(DATA):test --robot ur5 --poses 2 --out $(CAPACITY)/$(LARGE)_random-test_ur5 && \
+	$(BIN)/bench run $$w --objects ycb --robot ur5 --depth stereo --out $(CAPACITY)/$(LARGE)_ycb_ur5_stereo
+	$(BIN)/python -m bench.results.tables --readme $(TABLE_PAGES)
 train-ddnet-inputs: setup
 	for m in depth gd; do $(BIN)/bench train ddnet --data $(DATA) --data $(HOUSEHOLD) --epochs 50 --warmup-epochs 1 \
 	  --decay cosine --decay-epochs 50 --snapshot-every 10 --threads 2 --model-opt input_mode=$$m \
