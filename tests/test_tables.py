@@ -46,3 +46,42 @@ def test_the_plane_table_reads_the_stereo_checks(tmp_path: Path) -> None:
     (tmp_path / "depth" / "stereo_checks.json").write_text(json.dumps({"planes": [plane], "scenes": []}))
     row = TABLES["stereo-planes"](tmp_path).splitlines()[2]
     assert row == "| graspbench | 0.5 m | 99.9% | 3.3 mm | -3.0 mm | 1.5 mm (0.29%) | 1.9 mm | 0.145 px |"
+
+
+def _kept(folder: Path, label: str, outcomes: dict[str, list[bool]], shipped: dict[str, list[bool]] | None = None) -> None:
+    """A `bench select --keep-runs` folder: the chosen weights' runs (and the shipped ones') by depth folder."""
+    runs = {}
+    for who, by_depth in (("chosen", outcomes), ("shipped", shipped or {})):
+        for depth_folder, rows in by_depth.items():
+            rel = f"{depth_folder}/set/{label if who == 'chosen' else 'shipped'}"
+            _run(folder / rel, rows)
+            runs.setdefault(who, []).append(rel)
+    doc = {"chosen": label, "candidates": {label: {"successes": 0, "trials": 0, "runs": runs["chosen"]}}}
+    if shipped:
+        doc["shipped"] = {"runs": runs["shipped"]}
+    (folder / "selection.json").write_text(json.dumps(doc))
+
+
+def test_the_capacity_rows_read_the_kept_validation_runs_and_pair_the_goal(tmp_path: Path) -> None:
+    large = tmp_path / "ddnet-large"
+    weights = large / "ddnet-r18-weights"
+    weights.mkdir(parents=True)
+    (weights / "config.json").write_text(json.dumps({"model": {"backbone": "resnet18", "width": 48, "input_size": 224}}))
+    (weights / "training.json").write_text(json.dumps({"train": {"depth": "mixed"}}))
+    (tmp_path / "ddnet-capacity").mkdir()
+    (tmp_path / "ddnet-capacity" / "capacity.json").write_text(json.dumps({"rows": [
+        {"backbone": "resnet18", "input_size": 224, "width": 48, "parameters": 7266248, "x_shipped": 12.9}]}))
+    _kept(large / "ddnet-r18-validation", "epoch_040",
+          {"selection": [True] * 3 + [False], "selection-stereo": [True, False, False, False]},
+          shipped={"selection": [True, False, False, False], "selection-stereo": [False] * 4})
+    _run(large / "ddnet-r18_ycb_ur5", [True] * 9 + [False])
+    _run(tmp_path / "depth" / "centroid_ycb_ur5_perfect", [True] * 2 + [False] * 8)
+    _run(tmp_path / "depth" / "ddnet_ycb_ur5_perfect", [True] * 5 + [False] * 5)
+    rows = TABLES["ddnet-capacity-success"](tmp_path).splitlines()
+    shipped, r18 = rows[2], rows[3]
+    assert "| `ddnet (shipped)` |" in shipped and "| 1/4 = 25.0%" in shipped and "| 0/4 = 0.0%" in shipped
+    assert r18.startswith("| `ddnet-r18` | resnet18, width 48 | 7.27 M (12.9x) | mixed depth | 3/4 = 75.0%")
+    assert "| 1/4 = 25.0%" in r18 and "9/10 = 90.0%" in r18
+    goal = [r for r in TABLES["ddnet-goal"](tmp_path).splitlines() if r.startswith("| `ddnet-r18`")]
+    assert len(goal) == 1 and "| YCB, UR5 |" in goal[0]  # only the regimes it ran
+    assert "+40.0 pts, p = 0.12 (4:0)" in goal[0] and goal[0].endswith("+70.0 pts, p = 0.016 (7:0) |")

@@ -1,0 +1,151 @@
+"""DD-Net's capacity against its success (README, "What limits DD-Net"), written from committed files:
+each network's parameters (ROOT/ddnet-capacity/capacity.json, `make perf-ddnet-capacity`), its validation
+runs kept by `bench select --keep-runs` (the same scenes for every network), and its benchmark runs; the
+larger networks (`make train-ddnet-large`, then `make ddnet-large-results`: ROOT/ddnet-large/NAME-weights,
+NAME-validation, NAME_REGIME) against the shipped weights and the rivals the issue names, paired."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from bench.engine.selection import AGAINST_LABEL, SELECTION_FILE, SELECTION_FOLDERS
+from bench.errors import BenchError
+from bench.results.cells import rate_cell, summary_or_none
+from bench.results.compare import compare_runs
+
+LARGE = "ddnet-large"
+REGIMES = ("ycb_ur5", "ycb_ur5_stereo", "ycb_floating", "random-test_ur5")
+REGIME_NAMES = {"ycb_ur5": "YCB, UR5", "ycb_ur5_stereo": "YCB, UR5, stereo depth", "ycb_floating": "YCB, floating",
+                "random-test_ur5": "test split, UR5"}
+# The UR5 YCB runs of depth/ (made on one machine with the stereo ones) rather than the top-level baselines: a mesh
+# built on another machine moves a few scenes (7 of 387 discordant between the two shipped DD-Net runs).
+SHIPPED_RUNS = {"ycb_ur5": "depth/ddnet_ycb_ur5_perfect", "ycb_ur5_stereo": "depth/ddnet_ycb_ur5_stereo",
+                "ycb_floating": "ddnet_ycb_floating", "random-test_ur5": "ddnet_random-test_ur5"}
+MIXED_RUNS = {"ycb_ur5": "depth/ddnet-mixed_ycb_ur5_perfect", "ycb_ur5_stereo": "depth/ddnet-mixed_ycb_ur5_stereo"}
+# The issue's goal: above the centroid on YCB (both robots), above the Dex-Net-like policy on the test split.
+RIVALS = {"ycb_ur5": "depth/centroid_ycb_ur5_perfect", "ycb_floating": "centroid_ycb_floating",
+          "random-test_ur5": "dexnet_random-test_ur5", "ycb_ur5_stereo": "depth/centroid_ycb_ur5_stereo"}
+DEPTH_OF_FOLDER = {folder: depth for depth, folder in SELECTION_FOLDERS.items()}
+
+
+@dataclass
+class Network:
+    name: str
+    model: dict  # config.json's "model"
+    depth: str  # what it trained on: perfect or mixed
+    validation: dict[str, list[Path]] = field(default_factory=dict)  # depth -> its kept validation runs
+    runs: dict[str, Path] = field(default_factory=dict)  # regime -> run folder
+    larger: bool = False  # one of make train-ddnet-large's networks
+
+
+def _kept(folder: Path, label: str | None = None) -> dict[str, list[Path]]:
+    """A --keep-runs folder's runs of the chosen weights (or of `label`'s), by depth."""
+    path = folder / SELECTION_FILE
+    if not path.is_file():
+        return {}
+    doc = json.loads(path.read_text())
+    entry = doc.get(label) if label else doc["candidates"][doc["chosen"]]
+    out: dict[str, list[Path]] = {}
+    for rel in (entry or {}).get("runs", []):
+        out.setdefault(DEPTH_OF_FOLDER[Path(rel).parts[0]], []).append(folder / rel)
+    return out
+
+
+def _model(weights: Path) -> dict:
+    return json.loads((weights / "config.json").read_text())["model"]
+
+
+def _trained_depth(weights: Path) -> str:
+    record = weights / "training.json"
+    train = json.loads(record.read_text()).get("train", {}) if record.is_file() else {}
+    return train.get("depth", "perfect")
+
+
+def networks(root: Path, shipped_model: dict | None = None) -> list[Network]:
+    """The shipped network, the one retrained on mixed depth, and every larger one, with what was measured."""
+    large = sorted(p for p in (root / LARGE).glob("*-weights") if (p / "config.json").is_file())
+    kept_shipped: dict[str, list[Path]] = {}
+    for w in large:
+        kept_shipped = kept_shipped or _kept(root / LARGE / w.name.replace("-weights", "-validation"), AGAINST_LABEL)
+    found = [Network("ddnet (shipped)", shipped_model or {}, "perfect", kept_shipped,
+                     {k: root / v for k, v in SHIPPED_RUNS.items()})]
+    mixed = root / "depth" / "ddnet-mixed-weights"
+    if (mixed / "config.json").is_file():
+        found.append(Network("ddnet-mixed", _model(mixed), _trained_depth(mixed),
+                             _kept(root / "depth" / "ddnet-mixed-validation"),
+                             {k: root / v for k, v in MIXED_RUNS.items()}))
+    for w in large:
+        name = w.name.removesuffix("-weights")
+        found.append(Network(name, _model(w), _trained_depth(w), _kept(root / LARGE / f"{name}-validation"),
+                             {k: root / LARGE / f"{name}_{k}" for k in REGIMES}, larger=True))
+    return found
+
+
+def _parameters(root: Path, model: dict) -> str:
+    path = root / "ddnet-capacity" / "capacity.json"
+    if not path.is_file():
+        return "-"
+    for row in json.loads(path.read_text())["rows"]:
+        if row["backbone"] == model.get("backbone", "hourglass") and row["input_size"] == model.get("input_size", 224) \
+                and (row["width"] or 0) == (model.get("width") or 0):
+            return f"{row['parameters'] / 1e6:.2f} M ({row['x_shipped']:g}x)"
+    return "-"
+
+
+def _validation_cell(runs: list[Path]) -> str:
+    summaries = [summary_or_none(r) for r in runs]
+    if not runs or any(s is None for s in summaries):
+        return "-"
+    return rate_cell({"successes": sum(s["successes"] for s in summaries), "trials": sum(s["trials"] for s in summaries)})
+
+
+def _shipped_model() -> dict:
+    from bench.policy import import_factory, resolve_policy
+
+    try:
+        return _model(Path(import_factory("ddnet", resolve_policy("ddnet")[0]).shipped))
+    except (BenchError, ImportError, OSError):
+        return {"backbone": "hourglass", "input_size": 224}
+
+
+def capacity_success_table(root: Path) -> str:
+    """Parameters against success: every DD-Net on the validation scenes of both training sets (each depth) and
+    on the benchmark's regimes."""
+    rows = ["| network | backbone | parameters | trained on | validation, perfect depth | validation, stereo depth | "
+            + " | ".join(REGIME_NAMES[k] for k in REGIMES) + " |", "|---" * (6 + len(REGIMES)) + "|"]
+    for net in networks(root, _shipped_model()):
+        backbone = net.model.get("backbone", "hourglass") + (f", width {net.model['width']}" if net.model.get("width") else "")
+        cells = [_validation_cell(net.validation.get(d, [])) for d in ("perfect", "stereo")]
+        cells += [rate_cell(summary_or_none(net.runs[k])) if k in net.runs else "-" for k in REGIMES]
+        rows.append(f"| `{net.name}` | {backbone} | {_parameters(root, net.model)} | {net.depth} depth | "
+                    + " | ".join(cells) + " |")
+    return "\n".join(rows) + "\n"
+
+
+def _pair_cell(a: Path, b: Path) -> str:
+    if summary_or_none(a) is None or summary_or_none(b) is None:
+        return "-"
+    try:
+        r = compare_runs(a, b)
+    except BenchError:
+        return "not the same scenes"
+    return f"{100 * r['difference']:+.1f} pts, p = {r['p_value']:.2g} ({r['table']['a_only']}:{r['table']['b_only']})"
+
+
+def goal_table(root: Path) -> str:
+    """Each larger network against the shipped weights and against the issue's rival in each regime, on the same
+    scenes (exact McNemar; the larger network's only successes first)."""
+    rows = ["| network | regime | its rate | vs the shipped weights | rival | rival's rate | vs the rival |",
+            "|---|---|---|---|---|---|---|"]
+    for net in (n for n in networks(root) if n.larger):
+        for k in REGIMES:
+            run = net.runs[k]
+            if summary_or_none(run) is None:
+                continue
+            rival = root / RIVALS[k]
+            rows.append(f"| `{net.name}` | {REGIME_NAMES[k]} | {rate_cell(summary_or_none(run))} | "
+                        f"{_pair_cell(run, root / SHIPPED_RUNS[k])} | `{Path(RIVALS[k]).name.split('_')[0]}` | "
+                        f"{rate_cell(summary_or_none(rival))} | {_pair_cell(run, rival)} |")
+    return "\n".join(rows) + "\n"
