@@ -180,6 +180,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jaw-in-iou", default="truth", choices=["truth", "policy"],
                    help="truth (default): each IoU uses the ground truth's jaw, so a policy's jaw choice cannot move "
                         "its score; policy: the jaw as the policy returned it")
+    p.add_argument("--limit", type=int, default=0, help="only the first N objects' images (0: all)")
     add_units(p)
     add_physics(p, of_dataset=True)
     add_depth(p)

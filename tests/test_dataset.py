@@ -200,3 +200,13 @@ def test_eval_rect_reports_accuracy_and_agreement(dataset, tmp_path):
     test_only = eval_rect(RectEvalConfig(policy="random", split="test", simulate=False), dataset, tmp_path / "t",
                           show_progress=False)
     assert test_only["trials"] + test_only["skipped_without_ground_truth"] < 6
+
+    # A committed eval-rect folder has no config.json: its recheck re-makes it from the summary's config, on the
+    # first object's images only, and every re-made image matches.
+    from bench.measure.recheck_baselines import remake
+    from bench.results.recheck import recheck
+
+    remake("er", tmp_path / "fresh", tmp_path, limit=1)
+    fresh = [json.loads(line) for line in (tmp_path / "fresh" / "er" / "trials.jsonl").read_text().splitlines()]
+    assert fresh and len({r["object"] for r in fresh}) == 1 and len(fresh) < summary["trials"]
+    assert recheck(tmp_path / "fresh" / "er", tmp_path / "er") == (len(fresh), len(fresh), len(fresh))

@@ -16,7 +16,7 @@ def main(args: argparse.Namespace) -> int:
     cfg = RectEvalConfig(policy=args.policy, policy_options=parse_policy_options(args.policy_opt), split=args.split, split_kind=args.split_kind,
                          allow_mask=args.allow_mask, simulate=args.sim, robot=args.robot, units=args.units,
                          friction=args.friction, physics=args.physics, jaw_in_iou=args.jaw_in_iou, camera=args.camera,
-                         depth=args.depth)
+                         depth=args.depth, limit=args.limit)
     data = Path(args.data)
     out = Path(args.out or f"results/rect_{args.policy.replace(':', '_').replace('.', '_')}_{data.name}_{args.split}")
     summary = eval_rect(cfg, data, out)

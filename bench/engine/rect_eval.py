@@ -62,6 +62,19 @@ class RectEvalConfig:
     # which depth image the policy is given: perfect, or stereo (a data set made with `--depth stereo`; its
     # simulated trials then place the grasp on the same stereo depth, from the data set's recorded head)
     depth: str = "perfect"
+    limit: int = 0  # only the first N objects' images (0: all): a quick subset, as `bench run --limit`
+
+
+def _first_objects(samples, n: int):
+    """The samples of the first n objects met (all when n is 0)."""
+    seen: list[str] = []
+    for sample in samples:
+        obj = sample[1]["object"]
+        if obj not in seen:
+            seen.append(obj)
+        if n and len(seen) > n:
+            return
+        yield sample
 
 
 def _selected(data: Path, cfg: RectEvalConfig) -> set[str] | None:
@@ -151,6 +164,7 @@ def eval_rect(cfg: RectEvalConfig, data: Path, out: Path, show_progress: bool = 
     if cfg.depth not in ("perfect", "stereo"):
         raise BenchError(f"--depth must be perfect or stereo, not {cfg.depth!r}")
     samples = _generated_samples(data, chosen, cfg.depth) if generated else _jacquard_samples(data, cfg.camera, cfg.depth)
+    samples = _first_objects(samples, cfg.limit)
     policy = load_policy(cfg.policy, cfg.policy_options)
     sim = _Simulator(cfg, data) if generated and cfg.simulate else None
     rows, skipped = [], 0
@@ -179,7 +193,7 @@ def eval_rect(cfg: RectEvalConfig, data: Path, out: Path, show_progress: bool = 
     header = {"metric_name": "Rectangle metric", "policy": cfg.policy, "policy_options": cfg.policy_options, "objects": str(data), "split": cfg.split,
               "split_kind": cfg.split_kind, "allow_mask": cfg.allow_mask, "skipped_without_ground_truth": skipped,
               "agreement_with_simulation": agreement(rows) if sim is not None else None,
-              "config": {k: v for k, v in cfg.__dict__.items() if k != "depth" or v != "perfect"}, "versions": package_versions(), "git_commit": git_commit()}
+              "config": {k: v for k, v in cfg.__dict__.items() if (k, v) not in (("depth", "perfect"), ("limit", 0))}, "versions": package_versions(), "git_commit": git_commit()}
     if callable(getattr(policy, "describe", None)):
         header["policy_info"] = policy.describe()
     summary = summarize(rows, header)

@@ -1,5 +1,6 @@
 """Re-make committed baselines' first objects with this code, each from its own config.json, and
-check them trial by trial (bench.results.recheck):
+check them trial by trial (bench.results.recheck); an eval-rect folder (no config.json) from the config its
+summary.json records:
 `python -m bench.measure.recheck_baselines FRESH_ROOT NAME... [--limit 4] [--baselines results/baselines]`."""
 
 from __future__ import annotations
@@ -10,14 +11,33 @@ from dataclasses import replace
 from pathlib import Path
 
 from bench.engine.benchmark import RunConfig, run_benchmark
+from bench.errors import BenchError
 from bench.execution.folder import config_from_doc
 from bench.results.recheck import recheck
 
 
 def remake(name: str, fresh: Path, base: Path, limit: int) -> None:
-    """Run baseline `name`'s config (its config.json) again on its first `limit` objects, into fresh/name."""
+    """Run baseline `name`'s config again on its first `limit` objects, into fresh/name: a `bench run`
+    from its config.json, a `bench eval-rect` from the config its summary.json records."""
+    if not (base / name / "config.json").is_file() and (base / name / "summary.json").is_file():
+        return remake_rect(name, fresh, base, limit)
     cfg = config_from_doc(RunConfig, json.loads((base / name / "config.json").read_text()))
     run_benchmark(replace(cfg, limit=limit), fresh / name, show_progress=False, save_observations=False)
+
+
+def remake_rect(name: str, fresh: Path, base: Path, limit: int) -> None:
+    from bench.engine.rect_eval import RectEvalConfig, eval_rect
+
+    summary = json.loads((base / name / "summary.json").read_text())
+    if summary.get("metric_name") != "Rectangle metric":
+        raise BenchError(f"{base / name}: no config.json, and its summary.json is not a bench eval-rect's")
+    data = Path(summary["objects"])
+    if not data.is_dir():  # recorded as the machine that made it had it: look for the set in ./data
+        data = Path("data") / data.name
+    if not data.is_dir():
+        raise BenchError(f"{base / name}: its data set {summary['objects']} is not here (make data-restore)")
+    cfg = config_from_doc(RectEvalConfig, summary["config"])
+    eval_rect(replace(cfg, limit=limit), data, fresh / name, show_progress=False)
 
 
 def main() -> None:
