@@ -14,7 +14,7 @@ OUT ?= results/$(POLICY)_$(OBJECTS)_$(ROBOT)
 DATA ?= data/random400
 EPOCHS ?= 40
 
-.PHONY: ddnet-inputs-results ddnet-large-results train-ddnet-large train-ddnet-inputs stereo-results bench-clutter clutter-results transfer-results setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-stability perf-judge perf-dataset byo-results graded-results graded-grid graded-grid-results sensitivity data data-household data-restore data-pack train-stereo curve-ddnet train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean docs perf-ddnet-capacity
+.PHONY: curve-ddnet-large ddnet-inputs-results ddnet-large-results train-ddnet-large train-ddnet-inputs stereo-results bench-clutter clutter-results transfer-results setup test test-slow test-browser browser-deps bench assets perf perf-plan perf-ik perf-stability perf-judge perf-dataset byo-results graded-results graded-grid graded-grid-results sensitivity data data-household data-restore data-pack train-stereo curve-ddnet train ci-baselines gate baselines ddnet-results dexnet-results rect-results clean docs perf-ddnet-capacity
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -184,6 +184,13 @@ stereo-results: setup
 curve-ddnet: setup
 	$(BIN)/python -m bench.measure.learning_curve ddnet --data $(DATA) --out results/curves/ddnet \
 	  --sizes 72,144,287,574 --iterations 1000 --iteration-points 500,1000,2000,4000 --threads 1
+
+# The same curve for a larger network (make train-ddnet-large's BACKBONE and WIDTH), on both cores: about 2.5 h for
+# ResNet-18 at width 48; resumes, so it can span sessions.
+curve-ddnet-large: setup
+	$(BIN)/python -m bench.measure.learning_curve ddnet --data $(DATA) --out results/curves/ddnet-$(BACKBONE)$(if $(WIDTH),-w$(WIDTH)) \
+	  --sizes 72,144,287,574 --iterations 1000 --iteration-points 500,1000,2000,4000 --threads 2 \
+	  --model-opt backbone=$(BACKBONE) $(if $(WIDTH),--model-opt width=$(WIDTH))
 
 # The transfer study (README, "Transfer to Jacquard's images"): both training sets re-rendered through the
 # jacquard camera with random looks, DD-Net trained on them mixed with the originals (about 47 min on 2 cores;
