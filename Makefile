@@ -146,6 +146,8 @@ ddnet-large-results: setup
 	$(BIN)/bench run $$w --objects ycb --robot floating --out $(CAPACITY)/$(LARGE)_ycb_floating && \
 	$(BIN)/bench run $$w --objects random --split $(DATA):test --robot ur5 --poses 2 --out $(CAPACITY)/$(LARGE)_random-test_ur5 && \
 	$(BIN)/bench run $$w --objects ycb --robot ur5 --depth stereo --out $(CAPACITY)/$(LARGE)_ycb_ur5_stereo
+	for t in 1 2; do $(BIN)/python -m bench.measure.plan_latency --policy ddnet --policy-opt \
+	  weights=$(CAPACITY)/$(LARGE)-weights --observations 200 --threads $$t --out $(CAPACITY) --name plan_$(LARGE)_$${t}threads.json; done
 	$(BIN)/python -m bench.results.tables --readme $(TABLE_PAGES)
 train-ddnet-inputs: setup
 	for m in depth gd; do $(BIN)/bench train ddnet --data $(DATA) --data $(HOUSEHOLD) --epochs 50 --warmup-epochs 1 \

@@ -80,11 +80,12 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--objects", default="ycb")
     parser.add_argument("--out", default="results/perf", help="folder for plan_<policy>.json")
+    parser.add_argument("--name", default="", help="the file's name (default plan_<policy>.json)")
     args = parser.parse_args()
     result = measure(args.policy, parse_policy_options(args.policy_opt), args.observations, args.threads, args.objects)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / f"plan_{args.policy.replace(':', '_')}.json").write_text(json.dumps(result, indent=2) + "\n")
+    (out / (args.name or f"plan_{args.policy.replace(':', '_')}.json")).write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
 
 

@@ -38,6 +38,7 @@ class Network:
     validation: dict[str, list[Path]] = field(default_factory=dict)  # depth -> its kept validation runs
     runs: dict[str, Path] = field(default_factory=dict)  # regime -> run folder
     larger: bool = False  # one of make train-ddnet-large's networks
+    latency: dict[int, Path] = field(default_factory=dict)  # threads -> a plan_latency file
 
 
 def _kept(folder: Path, label: str | None = None) -> dict[str, list[Path]]:
@@ -70,7 +71,7 @@ def networks(root: Path, shipped_model: dict | None = None) -> list[Network]:
     for w in large:
         kept_shipped = kept_shipped or _kept(root / LARGE / w.name.replace("-weights", "-validation"), AGAINST_LABEL)
     found = [Network("ddnet (shipped)", shipped_model or {}, "perfect", kept_shipped,
-                     {k: root / v for k, v in SHIPPED_RUNS.items()})]
+                     {k: root / v for k, v in SHIPPED_RUNS.items()}, latency={2: root / "plan_ddnet.json"})]
     mixed = root / "depth" / "ddnet-mixed-weights"
     if (mixed / "config.json").is_file():
         found.append(Network("ddnet-mixed", _model(mixed), _trained_depth(mixed),
@@ -79,7 +80,8 @@ def networks(root: Path, shipped_model: dict | None = None) -> list[Network]:
     for w in large:
         name = w.name.removesuffix("-weights")
         found.append(Network(name, _model(w), _trained_depth(w), _kept(root / LARGE / f"{name}-validation"),
-                             {k: root / LARGE / f"{name}_{k}" for k in REGIMES}, larger=True))
+                             {k: root / LARGE / f"{name}_{k}" for k in REGIMES}, larger=True,
+                             latency={t: root / LARGE / f"plan_{name}_{t}threads.json" for t in (1, 2)}))
     return found
 
 
@@ -101,6 +103,12 @@ def _validation_cell(runs: list[Path]) -> str:
     return rate_cell({"successes": sum(s["successes"] for s in summaries), "trials": sum(s["trials"] for s in summaries)})
 
 
+def _latency_cell(net: Network) -> str:
+    """Median planning time (ms) at each thread count measured (`python -m bench.measure.plan_latency`)."""
+    found = [(t, json.loads(p.read_text())["median_ms"]) for t, p in sorted(net.latency.items()) if p.is_file()]
+    return " / ".join(f"{ms:.0f} ms ({t} thr.)" for t, ms in found) or "-"
+
+
 def _shipped_model() -> dict:
     from bench.policy import import_factory, resolve_policy
 
@@ -114,11 +122,12 @@ def capacity_success_table(root: Path) -> str:
     """Parameters against success: every DD-Net on the validation scenes of both training sets (each depth) and
     on the benchmark's regimes."""
     rows = ["| network | backbone | parameters | trained on | validation, perfect depth | validation, stereo depth | "
-            + " | ".join(REGIME_NAMES[k] for k in REGIMES) + " |", "|---" * (6 + len(REGIMES)) + "|"]
+            + " | ".join(REGIME_NAMES[k] for k in REGIMES) + " | planning, median |", "|---" * (7 + len(REGIMES)) + "|"]
     for net in networks(root, _shipped_model()):
         backbone = net.model.get("backbone", "hourglass") + (f", width {net.model['width']}" if net.model.get("width") else "")
         cells = [_validation_cell(net.validation.get(d, [])) for d in ("perfect", "stereo")]
         cells += [rate_cell(summary_or_none(net.runs[k])) if k in net.runs else "-" for k in REGIMES]
+        cells.append(_latency_cell(net))
         rows.append(f"| `{net.name}` | {backbone} | {_parameters(root, net.model)} | {net.depth} depth | "
                     + " | ".join(cells) + " |")
     return "\n".join(rows) + "\n"
