@@ -24,11 +24,10 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from bench.errors import BenchError
+from bench.results.runs import SELECTION_FILE, SELECTION_FOLDERS, SHIPPED_LABEL
 
-SELECTION_FILE = "selection.json"
 DEPTHS = ("perfect", "stereo", "both")
-SELECTION_FOLDERS = {"perfect": "selection", "stereo": "selection-stereo"}  # RUN/<folder>/..., one per depth
-AGAINST_LABEL = "shipped"  # the incumbent's runs: RUN/<folder>/[SET/]shipped, never a candidate
+AGAINST_LABEL = SHIPPED_LABEL  # the incumbent's runs: RUN/<folder>/[SET/]shipped, never a candidate
 BEATS_P = 0.05  # install only weights better than the shipped ones at this significance (paired)
 # The names of policies.training's files (its loop is not imported: the harness starts without torch;
 # bench.storage, which lists and copies weights, imports none).

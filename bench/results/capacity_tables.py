@@ -10,10 +10,10 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bench.engine.selection import AGAINST_LABEL, SELECTION_FILE, SELECTION_FOLDERS
 from bench.errors import BenchError
 from bench.results.cells import rate_cell, summary_or_none
 from bench.results.compare import compare_runs
+from bench.results.runs import SELECTION_FILE, SELECTION_FOLDERS, SHIPPED_LABEL
 
 LARGE = "ddnet-large"
 REGIMES = ("ycb_ur5", "ycb_ur5_stereo", "ycb_floating", "random-test_ur5")
@@ -69,7 +69,7 @@ def networks(root: Path, shipped_model: dict | None = None) -> list[Network]:
     large = sorted(p for p in (root / LARGE).glob("*-weights") if (p / "config.json").is_file())
     kept_shipped: dict[str, list[Path]] = {}
     for w in large:
-        kept_shipped = kept_shipped or _kept(root / LARGE / w.name.replace("-weights", "-validation"), AGAINST_LABEL)
+        kept_shipped = kept_shipped or _kept(root / LARGE / w.name.replace("-weights", "-validation"), SHIPPED_LABEL)
     found = [Network("ddnet (shipped)", shipped_model or {}, "perfect", kept_shipped,
                      {k: root / v for k, v in SHIPPED_RUNS.items()}, latency={2: root / "plan_ddnet.json"})]
     mixed = root / "depth" / "ddnet-mixed-weights"
@@ -109,13 +109,12 @@ def _latency_cell(net: Network) -> str:
     return " / ".join(f"{ms:.0f} ms ({t} thr.)" for t, ms in found) or "-"
 
 
-def _shipped_model() -> dict:
-    from bench.policy import import_factory, resolve_policy
-
-    try:
-        return _model(Path(import_factory("ddnet", resolve_policy("ddnet")[0]).shipped))
-    except (BenchError, ImportError, OSError):
-        return {"backbone": "hourglass", "input_size": 224}
+def _shipped_model(root: Path) -> dict:
+    """The shipped network's shape: capacity.json's row at 1x (make perf-ddnet-capacity times it first)."""
+    path = root / "ddnet-capacity" / "capacity.json"
+    rows = json.loads(path.read_text())["rows"] if path.is_file() else []
+    row = next((r for r in rows if r["x_shipped"] == 1.0), None)
+    return {} if row is None else {"backbone": row["backbone"], "input_size": row["input_size"], "width": row["width"]}
 
 
 def capacity_success_table(root: Path) -> str:
@@ -123,7 +122,7 @@ def capacity_success_table(root: Path) -> str:
     on the benchmark's regimes."""
     rows = ["| network | backbone | parameters | trained on | validation, perfect depth | validation, stereo depth | "
             + " | ".join(REGIME_NAMES[k] for k in REGIMES) + " | planning, median |", "|---" * (7 + len(REGIMES)) + "|"]
-    for net in networks(root, _shipped_model()):
+    for net in networks(root, _shipped_model(root)):
         backbone = net.model.get("backbone", "hourglass") + (f", width {net.model['width']}" if net.model.get("width") else "")
         cells = [_validation_cell(net.validation.get(d, [])) for d in ("perfect", "stereo")]
         cells += [rate_cell(summary_or_none(net.runs[k])) if k in net.runs else "-" for k in REGIMES]

@@ -32,6 +32,11 @@ PER_OBJECT_MD = "per_object.md"
 PER_OBJECT_CSV = "per_object.csv"
 OBSERVATIONS_DIR = "observations"  # <stem>.jpg: what the policy saw
 VIDEOS_DIR = "videos"  # <stem>.mp4: with --video
+# A `bench select` folder (bench.engine.selection): its record, each depth's validation runs' folder
+# (RUN/<folder>/[SET/]LABEL), and the label of the shipped weights' runs (never a candidate)
+SELECTION_FILE = "selection.json"
+SELECTION_FOLDERS = {"perfect": "selection", "stereo": "selection-stereo"}
+SHIPPED_LABEL = "shipped"
 
 
 def file_safe(object_id: str) -> str:
