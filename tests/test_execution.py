@@ -162,7 +162,9 @@ def test_a_crash_on_the_first_try_only_leaves_no_trace(in_process, tmp_path, bad
 def test_a_hung_worker_is_killed_and_replaced(in_process, tmp_path, bad_policy):
     victim = _victim(in_process)
     t0 = time.monotonic()
-    trials, _ = _run_bad(in_process, tmp_path, "hang", marker=False, unit_time_limit_s=4.0)
+    # 8 s: a healthy unit here takes under a second, and a machine busy with other work (a training job beside the
+    # suite) must not make one look hung; the hung unit is tried twice, so the run still ends well under a minute.
+    trials, _ = _run_bad(in_process, tmp_path, "hang", marker=False, unit_time_limit_s=8.0)
     crashed = [t for t in trials if t.get("reason") == "crashed"]
     assert [t["scene_seed"] for t in crashed] == [victim["scene_seed"]] and "hung" in crashed[0]["detail"]
     assert len(trials) == 6 and time.monotonic() - t0 < 60
