@@ -196,3 +196,26 @@ def test_the_learning_curve_study_trains_each_point_and_resumes(shapes_data, tmp
     assert main(args) == 0  # again: everything resumes, the same curve
     assert json.loads((tmp_path / "curve" / "curve.json").read_text()) == doc
     assert "validation success" in (tmp_path / "curve" / "curve.md").read_text()
+
+
+def test_a_win_summed_over_two_depths_does_not_hide_a_loss_at_one(tmp_path):
+    """--install's rule: weights far better with stereo depth but significantly worse with perfect depth do not beat."""
+    from bench.engine.selection import paired_against
+
+    def run(name: str, outcomes: list[bool]) -> str:
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "trials.jsonl").write_text("".join(
+            json.dumps({"object": f"o{k}", "pose": 0, "scene_seed": k, "success": ok, "reason": None if ok else "slipped"})
+            + "\n" for k, ok in enumerate(outcomes)))
+        (folder / "summary.json").write_text(json.dumps({"successes": sum(outcomes), "trials": len(outcomes)}))
+        return str(folder)
+
+    bases = [(None, "perfect", None, 10), (None, "stereo", None, 30)]
+    chosen = {"runs": [run("cp", [False] * 10), run("cs", [True] * 30)]}
+    shipped = {"runs": [run("sp", [True] * 8 + [False] * 2), run("ss", [False] * 30)]}
+    vs = paired_against(chosen, shipped, bases)
+    assert (vs["chosen_only"], vs["shipped_only"]) == (30, 8) and vs["p_value"] < 0.001
+    assert vs["loses_at"] == ["perfect"] and vs["beats"] is False
+    assert paired_against(chosen | {"runs": [chosen["runs"][1]]}, shipped | {"runs": [shipped["runs"][1]]},
+                          bases[1:])["beats"] is True

@@ -45,8 +45,11 @@ def main(args: argparse.Namespace) -> int:
         from bench.storage import install_weights
 
         if not doc["chosen_vs_shipped"]["beats"] and not args.force:
+            worse = doc["chosen_vs_shipped"]["loses_at"]
             raise BenchError(f"{args.run}: the chosen weights do not beat the shipped ones on the validation scenes "
-                             f"(more scenes only they grasp, p < {BEATS_P}); not installed (they are in "
+                             f"(more scenes only they grasp, p < {BEATS_P}"
+                             + (f"; they lose with {' and '.join(worse)} depth" if worse else "")
+                             + f"); not installed (they are in "
                              f"{Path(args.run) / 'selected'}/; --force installs them anyway)")
         install_weights(Path(args.run) / "selected", shipped)
         print(f"installed the weights into {shipped}/")

@@ -203,7 +203,7 @@ def _discordant(runs_a: list[str], runs_b: list[str]) -> tuple[int, int]:
 def paired_against(chosen: dict, other: dict, bases: list) -> dict:
     """The chosen weights against other weights on the same validation scenes: the discordant scenes
     (McNemar's exact test) over all runs and per depth, and whether the chosen ones win (more scenes
-    only they grasp, p < BEATS_P)."""
+    only they grasp, p < BEATS_P, and no depth where they lose at that significance)."""
     from bench.stats import mcnemar_exact
 
     by_depth: dict[str, tuple[int, int]] = {}
@@ -212,8 +212,10 @@ def paired_against(chosen: dict, other: dict, bases: list) -> dict:
         by_depth[depth] = _discordant([chosen["runs"][i] for i in runs], [other["runs"][i] for i in runs])
     chosen_only, other_only = (sum(c[i] for c in by_depth.values()) for i in (0, 1))
     p = mcnemar_exact(chosen_only, other_only)
+    # A win summed over two depths must not hide a significant loss at one (the benchmark's default is perfect).
+    loses_at = [d for d, (a, b) in by_depth.items() if b > a and mcnemar_exact(a, b) < BEATS_P]
     return {"p_value": p, "chosen_only": chosen_only, f"{AGAINST_LABEL}_only": other_only,
-            "beats": chosen_only > other_only and p < BEATS_P,
+            "beats": chosen_only > other_only and p < BEATS_P and not loses_at, "loses_at": loses_at,
             "by_depth": {depth: {"p_value": mcnemar_exact(a, b), "chosen_only": a, f"{AGAINST_LABEL}_only": b}
                          for depth, (a, b) in by_depth.items()}}
 
