@@ -83,6 +83,7 @@ def test_the_capacity_rows_read_the_kept_validation_runs_and_pair_the_goal(tmp_p
     assert "| `ddnet (shipped)` |" in shipped and "| 1/4 = 25.0%" in shipped and "| 0/4 = 0.0%" in shipped
     assert r18.startswith("| `ddnet-r18` | resnet18, width 48 | 7.27 M (12.9x) | mixed depth | 3/4 = 75.0%")
     assert "| 1/4 = 25.0%" in r18 and "9/10 = 90.0%" in r18 and r18.endswith("| 61 ms (1 thr.) |")
+    assert "| 2:0, p = 0.5 / 1:0, p = 1 |" in r18  # paired with the shipped weights' kept runs, set by set
     goal = [r for r in TABLES["ddnet-goal"](tmp_path).splitlines() if r.startswith("| `ddnet-r18`")]
     assert len(goal) == 1 and "| YCB, UR5 |" in goal[0]  # only the regimes it ran
     assert "+40.0 pts, p = 0.12 (4:0)" in goal[0] and goal[0].endswith("+70.0 pts, p = 0.016 (7:0) |")

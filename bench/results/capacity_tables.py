@@ -109,6 +109,23 @@ def _latency_cell(net: Network) -> str:
     return " / ".join(f"{ms:.0f} ms ({t} thr.)" for t, ms in found) or "-"
 
 
+def _validation_pair(runs: list[Path], shipped: list[Path]) -> str:
+    """Scenes only this network grasps : scenes only the shipped one does, over one depth's validation sets
+    (paired by set), and the exact McNemar p."""
+    from bench.stats import mcnemar_exact
+
+    theirs = {r.parent.name: r for r in shipped}
+    pairs = [(r, theirs[r.parent.name]) for r in runs if r.parent.name in theirs]
+    if not pairs or len(pairs) != len(runs):
+        return "-"
+    try:
+        tables = [compare_runs(a, b)["table"] for a, b in pairs]
+    except BenchError:
+        return "not the same scenes"
+    a, b = sum(t["a_only"] for t in tables), sum(t["b_only"] for t in tables)
+    return f"{a}:{b}, p = {mcnemar_exact(a, b):.2g}"
+
+
 def _shipped_model(root: Path) -> dict:
     """The shipped network's shape: capacity.json's row at 1x (make perf-ddnet-capacity times it first)."""
     path = root / "ddnet-capacity" / "capacity.json"
@@ -121,10 +138,14 @@ def capacity_success_table(root: Path) -> str:
     """Parameters against success: every DD-Net on the validation scenes of both training sets (each depth) and
     on the benchmark's regimes."""
     rows = ["| network | backbone | parameters | trained on | validation, perfect depth | validation, stereo depth | "
-            + " | ".join(REGIME_NAMES[k] for k in REGIMES) + " | planning, median |", "|---" * (7 + len(REGIMES)) + "|"]
-    for net in networks(root, _shipped_model(root)):
+            + " | ".join(REGIME_NAMES[k] for k in REGIMES) + " | planning, median |", "|---" * (8 + len(REGIMES)) + "|"]
+    rows[0] = rows[0].replace(" | YCB, UR5 |", " | validation vs shipped, perfect / stereo (this-only:shipped-only) | YCB, UR5 |", 1)
+    nets = networks(root, _shipped_model(root))
+    for net in nets:
         backbone = net.model.get("backbone", "hourglass") + (f", width {net.model['width']}" if net.model.get("width") else "")
         cells = [_validation_cell(net.validation.get(d, [])) for d in ("perfect", "stereo")]
+        cells.append("-" if net is nets[0] else " / ".join(
+            _validation_pair(net.validation.get(d, []), nets[0].validation.get(d, [])) for d in ("perfect", "stereo")))
         cells += [rate_cell(summary_or_none(net.runs[k])) if k in net.runs else "-" for k in REGIMES]
         cells.append(_latency_cell(net))
         rows.append(f"| `{net.name}` | {backbone} | {_parameters(root, net.model)} | {net.depth} depth | "
