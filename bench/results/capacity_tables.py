@@ -110,12 +110,15 @@ def _latency_cell(net: Network) -> str:
 
 
 def _validation_pair(runs: list[Path], shipped: list[Path]) -> str:
-    """Scenes only this network grasps : scenes only the shipped one does, over one depth's validation sets
-    (paired by set), and the exact McNemar p."""
+    """Scenes only this network grasps : scenes only the other one does, over validation runs paired by depth and
+    set, and the exact McNemar p."""
     from bench.stats import mcnemar_exact
 
-    theirs = {r.parent.name: r for r in shipped}
-    pairs = [(r, theirs[r.parent.name]) for r in runs if r.parent.name in theirs]
+    def key(run: Path) -> tuple[str, str]:  # (depth folder, set): the same scenes
+        return run.parent.parent.name, run.parent.name
+
+    theirs = {key(r): r for r in shipped}
+    pairs = [(r, theirs[key(r)]) for r in runs if key(r) in theirs]
     if not pairs or len(pairs) != len(runs):
         return "-"
     try:
@@ -139,13 +142,18 @@ def capacity_success_table(root: Path) -> str:
     on the benchmark's regimes."""
     rows = ["| network | backbone | parameters | trained on | validation, perfect depth | validation, stereo depth | "
             + " | ".join(REGIME_NAMES[k] for k in REGIMES) + " | planning, median |", "|---" * (8 + len(REGIMES)) + "|"]
-    rows[0] = rows[0].replace(" | YCB, UR5 |", " | validation vs shipped, perfect / stereo (this-only:shipped-only) | YCB, UR5 |", 1)
+    rows[0] = rows[0].replace(" | YCB, UR5 |", " | validation vs shipped, perfect / stereo (this-only:shipped-only) "
+                              "| validation vs `ddnet-mixed`, both depths | YCB, UR5 |", 1)
+    rows[1] += "---|"
     nets = networks(root, _shipped_model(root))
+    mixed = next((n for n in nets if n.name == "ddnet-mixed"), None)
     for net in nets:
         backbone = net.model.get("backbone", "hourglass") + (f", width {net.model['width']}" if net.model.get("width") else "")
         cells = [_validation_cell(net.validation.get(d, [])) for d in ("perfect", "stereo")]
         cells.append("-" if net is nets[0] else " / ".join(
             _validation_pair(net.validation.get(d, []), nets[0].validation.get(d, [])) for d in ("perfect", "stereo")))
+        cells.append("-" if not net.larger or mixed is None else _validation_pair(
+            [r for runs in net.validation.values() for r in runs], [r for runs in mixed.validation.values() for r in runs]))
         cells += [rate_cell(summary_or_none(net.runs[k])) if k in net.runs else "-" for k in REGIMES]
         cells.append(_latency_cell(net))
         rows.append(f"| `{net.name}` | {backbone} | {_parameters(root, net.model)} | {net.depth} depth | "
