@@ -127,15 +127,17 @@ BACKBONE ?= resnet18
 WIDTH ?=
 # DEPTH=mixed trains on the stereo depth of half the images too (as make train-stereo), so one run answers both #33 and #36
 DEPTH ?=
+# LARGE_EPOCHS: the shipped schedule's 50 by default; another count is its own run (the cosine decay spans it)
+LARGE_EPOCHS ?= 50
+LARGE = ddnet-$(BACKBONE)$(if $(WIDTH),-w$(WIDTH))$(if $(DEPTH),-$(DEPTH))$(if $(filter-out 50,$(LARGE_EPOCHS)),-e$(LARGE_EPOCHS))
 train-ddnet-large: setup
-	$(BIN)/bench train ddnet --data $(DATA) --data $(HOUSEHOLD) --epochs 50 --warmup-epochs 1 --decay cosine \
-	  --decay-epochs 50 --snapshot-every 10 --threads 2 --model-opt backbone=$(BACKBONE) \
+	$(BIN)/bench train ddnet --data $(DATA) --data $(HOUSEHOLD) --epochs $(LARGE_EPOCHS) --warmup-epochs 1 --decay cosine \
+	  --decay-epochs $(LARGE_EPOCHS) --snapshot-every 10 --threads 2 --model-opt backbone=$(BACKBONE) \
 	  $(if $(WIDTH),--model-opt width=$(WIDTH)) $(if $(DEPTH),--depth $(DEPTH)) \
-	  --out results/train/ddnet-$(BACKBONE)$(if $(WIDTH),-w$(WIDTH))$(if $(DEPTH),-$(DEPTH)) $(if $(RESUME),--resume)
+	  --out results/train/$(LARGE) $(if $(RESUME),--resume)
 # The larger network measured: `bench select` on both sets' validation scenes (with both depths when it trained on
 # mixed depth) against the shipped weights, paired; its validation runs and the shipped ones kept beside the
 # weights; then YCB (UR5 with perfect and stereo depth, floating) and the test split, as the shipped baselines.
-LARGE = ddnet-$(BACKBONE)$(if $(WIDTH),-w$(WIDTH))$(if $(DEPTH),-$(DEPTH))
 CAPACITY = $(B)/ddnet-large
 ddnet-large-results: setup
 	$(BIN)/bench select ddnet results/train/$(LARGE) --data $(DATA) --data $(HOUSEHOLD) $(if $(DEPTH),--depth both) \
