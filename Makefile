@@ -25,6 +25,9 @@ $(BIN)/.installed: pyproject.toml
 	touch $@
 
 setup: $(BIN)/.installed
+	@# The project's own bytecode, as pip writes it for installed packages: an editable install leaves it to the
+	@# first import, which never writes it where PYTHONDONTWRITEBYTECODE is set (these machines; 0.2 s a process).
+	@$(BIN)/python -m compileall -q bench policies
 
 # The Markdown files whose generated tables bench.results.tables rewrites (between its markers).
 TABLE_PAGES := README.md $(sort $(wildcard docs/*.md))

@@ -5,6 +5,7 @@ module in bench.commands. Every user-facing error is one line on stderr and a no
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import sys
 from collections.abc import Callable
@@ -290,14 +291,34 @@ def _check_gl() -> str | None:
     return None
 
 
+def warm_up_worker(verb: str, policy: str) -> None:
+    """What a prestarted worker imports while the parent sets up: the verb's module (MuJoCo,
+    the trial code) and the policy's (torch for the learned ones)."""
+    importlib.import_module(COMMANDS[verb][0])
+    if policy:
+        from bench.policy import POLICIES
+
+        target = POLICIES.get(policy, policy)
+        importlib.import_module((target[0] if isinstance(target, tuple) else target).split(":")[0])
+
+
+def _prestart(args: argparse.Namespace) -> None:
+    """Local workers started before the verb's own imports, so that theirs overlap (bench.execution.backends.prestart_workers)."""
+    if getattr(args, "workers", 0) > 0 and getattr(args, "backend", "") == "local":
+        from bench.execution.backends import prestart_workers
+
+        prestart_workers(args.workers, functools.partial(warm_up_worker, args.command, getattr(args, "policy", "")))
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    problem = None if args.command in NO_SIMULATOR else _check_gl()
-    if problem:
-        print(f"error: {problem}", file=sys.stderr)
-        return 2
     try:
         if args.command not in NO_SIMULATOR:
+            _prestart(args)  # first: the workers' imports then overlap this process's own
+            problem = _check_gl()
+            if problem:
+                print(f"error: {problem}", file=sys.stderr)
+                return 2
             from bench.cache import check_cache_root
 
             check_cache_root()  # an unusable GRASPBENCH_CACHE: one line now, not a traceback from a worker
@@ -308,3 +329,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted: what finished is saved; run the same command again to resume", file=sys.stderr)
         return 130
+    finally:
+        from bench.execution.backends import discard_prestarted
+
+        discard_prestarted()

@@ -324,3 +324,60 @@ def test_ddnet_plans_a_batch_as_it_plans_each_image():
         assert len(a) == len(b) and len(a) > 0
         for ga, gb in zip(a, b):
             assert abs(ga.p1[0] - gb.p1[0]) < 1e-2 and abs(ga.p2[1] - gb.p2[1]) < 1e-2
+
+
+# --- workers started before their job (bench.cli prestarts them for every simulating verb) ---
+def _raise_on_load():
+    raise ValueError("this job cannot be loaded here")
+
+
+class _LoadsNowhere:
+    """A job whose unpickling fails in the worker: what a prestarted worker must report."""
+
+    def __reduce__(self):
+        return (_raise_on_load, ())
+
+
+def test_prestarted_workers_take_the_job_and_write_the_same_files(in_process, tmp_path):
+    import functools
+    import multiprocessing
+
+    from bench.cli import warm_up_worker
+    from bench.execution import backends
+
+    backends.prestart_workers(2, functools.partial(warm_up_worker, "run", "centroid"))
+    pids = {p.pid for _, p in backends._PRESTARTED}
+    try:
+        run_benchmark(SMALL, tmp_path / "run", show_progress=False, execution=ExecConfig(workers=2))
+    finally:
+        backends.discard_prestarted()
+    assert _files(tmp_path / "run") == _files(in_process)
+    used = {json.loads(x)["worker_pid"] for x in (tmp_path / "run" / "timings.jsonl").read_text().splitlines()}
+    assert used == pids  # both units' workers were the prestarted ones
+    assert not multiprocessing.active_children()
+
+
+def test_a_prestarted_worker_that_cannot_load_the_job_says_why():
+    from bench.execution import backends
+
+    backends.prestart_workers(1)
+    backend = backends.LocalBackend(_LoadsNowhere(), None)
+    try:
+        worker = backend.spawn(0)
+        outcomes = backend.wait([worker], 60)
+    finally:
+        backend.shutdown()
+        backends.discard_prestarted()
+    assert [(o.kind, "cannot be loaded here" in o.detail) for _, o in outcomes] == [("fatal", True)]
+
+
+def test_the_cli_ends_the_prestarted_workers_no_run_took(tmp_path, capsys):
+    """A run refused before it spawns (an unknown policy) leaves no worker process behind."""
+    import multiprocessing
+
+    from bench.cli import main
+
+    code = main(["run", "--policy", "no_such_module:Nothing", "--objects", "shapes", "--limit", "1", "--poses", "1",
+                 "--workers", "2", "--out", str(tmp_path / "run")])
+    assert code == 2 and "no_such_module" in capsys.readouterr().err
+    assert not multiprocessing.active_children()

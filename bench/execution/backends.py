@@ -19,7 +19,7 @@ import signal
 import threading
 import time
 import traceback
-from collections.abc import Hashable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from multiprocessing.connection import wait as wait_ready
@@ -182,10 +182,27 @@ def _die_with_parent() -> None:
         pass  # elsewhere a worker notices on its next receive
 
 
-def _process_main(conn: Connection, job: Job) -> None:
+def _process_main(conn: Connection, job: Job | None, warm_up: Callable[[], None] | None = None) -> None:
+    """A worker's life. `job` None (a prestarted worker): run `warm_up` (imports) while the
+    parent is still setting up, then take the job as the first message."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     _die_with_parent()
     global _ASK_PARENT
+    if job is None:
+        if warm_up is not None:
+            try:
+                warm_up()
+            except Exception:  # noqa: S110 - only a head start: the job's own set-up reports any error
+                pass
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return  # never used: the parent discarded it or is gone
+        except Exception as exc:  # the job does not unpickle here (a module the parent had, this one not)
+            conn.send(Outcome("fatal", _short_error(exc)))
+            return
+        if job is None:
+            return
 
     def ask(payload: Any) -> Any:
         conn.send(("ask", payload))
@@ -215,23 +232,71 @@ def _process_main(conn: Connection, job: Job) -> None:
             return
 
 
+def _start_process(ctx: mp.context.BaseContext, args: tuple, name: str) -> tuple[Connection, mp.process.BaseProcess]:
+    """A worker process running _process_main(child_end, *args), and the parent's end of its pipe."""
+    conn, child = ctx.Pipe(duplex=True)
+    proc = ctx.Process(target=_process_main, args=(child, *args), daemon=True, name=name)
+    # The child is born ignoring Ctrl-C (an ignored signal stays ignored through exec, and
+    # Python then installs no KeyboardInterrupt handler): one still importing the job's
+    # modules when Ctrl-C comes would otherwise print a traceback. The parent ignores it
+    # only for the start itself.
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+    try:
+        proc.start()
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGINT, previous)
+    child.close()
+    return conn, proc
+
+
+# Worker processes started before their job exists (prestart), taken by LocalBackend.spawn.
+_PRESTARTED: list[tuple[Connection, mp.process.BaseProcess]] = []
+
+
+def prestart_workers(count: int, warm_up: Callable[[], None] | None = None) -> None:
+    """Start `count` local worker processes now, each running `warm_up` (a picklable function
+    that imports what the job will need), before the caller has
+    built its job: a spawned worker spends about a second on its imports, and the parent
+    spends as long on its own before it can spawn one, so started first they overlap (a
+    40-trial run here: the worker's first unit about a second sooner). Those the run never
+    takes are ended by discard_prestarted()."""
+    ctx = mp.get_context("spawn")
+    for i in range(count):
+        _PRESTARTED.append(_start_process(ctx, (None, warm_up), f"bench-worker-prestarted-{i}"))
+
+
+def discard_prestarted() -> None:
+    """End the prestarted workers that no run took."""
+    while _PRESTARTED:
+        conn, proc = _PRESTARTED.pop()
+        proc.kill()  # it holds nothing but imports
+        proc.join(5)
+        conn.close()
+
+
+def _take_prestarted() -> tuple[Connection, mp.process.BaseProcess] | None:
+    while _PRESTARTED:
+        conn, proc = _PRESTARTED.pop(0)
+        if proc.is_alive():
+            return conn, proc
+        conn.close()
+    return None
+
+
 class _ProcessWorker(Worker):
-    def __init__(self, wid: int, job: Job, ctx: mp.context.BaseContext) -> None:
+    def __init__(self, wid: int, job: Job, ctx: mp.context.BaseContext,
+                 prestarted: tuple[Connection, mp.process.BaseProcess] | None = None) -> None:
         self.wid = wid
-        self.conn, child = ctx.Pipe(duplex=True)
-        self.proc = ctx.Process(target=_process_main, args=(child, job), daemon=True, name=f"bench-worker-{wid}")
-        # The child is born ignoring Ctrl-C (an ignored signal stays ignored through exec, and
-        # Python then installs no KeyboardInterrupt handler): one still importing the job's
-        # modules when Ctrl-C comes would otherwise print a traceback. The parent ignores it
-        # only for the start itself.
-        main_thread = threading.current_thread() is threading.main_thread()
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
-        try:
-            self.proc.start()
-        finally:
-            if main_thread:
-                signal.signal(signal.SIGINT, previous)
-        child.close()
+        if prestarted is None:
+            self.conn, self.proc = _start_process(ctx, (job,), f"bench-worker-{wid}")
+        else:  # already running its imports (prestart): it takes the job as its first message
+            self.conn, self.proc = prestarted
+            try:
+                self.conn.send(job)
+            except (BrokenPipeError, OSError):
+                pass  # it died meanwhile: wait() reports it as a start failure
         self.ready = False
         self.unit_started = False
 
@@ -272,7 +337,7 @@ class LocalBackend:
         if old is not None:
             old.kill()
             old.conn.close()
-        w = _ProcessWorker(wid, self.job, self._ctx)
+        w = _ProcessWorker(wid, self.job, self._ctx, _take_prestarted())
         self._workers[wid] = w
         return w
 
