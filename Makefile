@@ -160,18 +160,22 @@ train-ddnet-inputs: setup
 	  --out results/train/ddnet-input-$$m $(if $(RESUME),--resume) || exit 1; done
 
 # DD-Net's inputs measured: the depth-only and grey-level networks (make train-ddnet-inputs), each chosen by
-# `bench select` on both sets' validation scenes, against the shipped rgd weights on YCB (UR5) with plain and
-# random looks, and on the Jacquard samples when JACQUARD=path is given (the rectangle metric; never used to choose).
+# `bench select` on both sets' validation scenes (its runs and the shipped weights' kept in $(INPUTS)/ddnet-M-validation),
+# against the shipped rgd weights on YCB (UR5) with plain and random looks, and on the Jacquard samples when
+# JACQUARD=path is given (the rectangle metric; never used to choose); the centroid with random looks for scale.
 INPUTS := results/baselines/ddnet-inputs
+INPUT_MODES ?= depth gd
 ddnet-inputs-results: setup
-	for m in depth gd; do $(BIN)/bench select ddnet results/train/ddnet-input-$$m --data $(DATA) --data $(HOUSEHOLD) || exit 1; \
+	for m in $(INPUT_MODES); do $(BIN)/bench select ddnet results/train/ddnet-input-$$m --data $(DATA) --data $(HOUSEHOLD) \
+	  --against-shipped --keep-runs $(INPUTS)/ddnet-$$m-validation || exit 1; \
 	  rm -rf $(INPUTS)/ddnet-$$m-weights && mkdir -p $(INPUTS) && \
 	  cp -r results/train/ddnet-input-$$m/selected $(INPUTS)/ddnet-$$m-weights || exit 1; done
-	for w in rgd depth gd; do o=$$([ $$w = rgd ] || echo "--policy-opt weights=$(INPUTS)/ddnet-$$w-weights"); \
+	for w in rgd $(INPUT_MODES); do o=$$([ $$w = rgd ] || echo "--policy-opt weights=$(INPUTS)/ddnet-$$w-weights"); \
 	  for look in plain random; do $(BIN)/bench run --policy ddnet $$o --objects ycb --robot ur5 --appearance $$look \
 	    --out $(INPUTS)/ddnet-$${w}_ycb_ur5_$$look || exit 1; done; \
 	  if [ -n "$(JACQUARD)" ]; then $(BIN)/bench eval-rect --policy ddnet $$o --data $(JACQUARD) --split all \
 	    --camera jacquard --out $(INPUTS)/rect_ddnet-$${w}_jacquard-samples || exit 1; fi; done
+	$(BIN)/bench run --policy centroid --objects ycb --robot ur5 --appearance random --out $(INPUTS)/centroid_ycb_ur5_random
 	$(BIN)/python -m bench.results.tables --readme $(TABLE_PAGES)
 
 # The retrained networks' rows of the README's depth tables: each run's epoch chosen on both sets' validation

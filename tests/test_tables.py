@@ -87,3 +87,19 @@ def test_the_capacity_rows_read_the_kept_validation_runs_and_pair_the_goal(tmp_p
     goal = [r for r in TABLES["ddnet-goal"](tmp_path).splitlines() if r.startswith("| `ddnet-r18`")]
     assert len(goal) == 1 and "| YCB, UR5 |" in goal[0]  # only the regimes it ran
     assert "+40.0 pts, p = 0.12 (4:0)" in goal[0] and goal[0].endswith("+70.0 pts, p = 0.016 (7:0) |")
+
+
+def test_the_inputs_rows_pair_each_input_with_the_shipped_rgd_weights(tmp_path: Path) -> None:
+    t = tmp_path / "ddnet-inputs"
+    _kept(t / "ddnet-depth-validation", "epoch_050", {"selection": [True] * 3 + [False]},
+          shipped={"selection": [True, False, False, False]})
+    _run(t / "ddnet-rgd_ycb_ur5_plain", [True] * 8 + [False] * 2)
+    _run(t / "ddnet-depth_ycb_ur5_plain", [True] * 6 + [False] * 4)
+    _run(t / "ddnet-rgd_ycb_ur5_random", [True] * 3 + [False] * 7)
+    _run(t / "ddnet-depth_ycb_ur5_random", [True] * 6 + [False] * 4)
+    rows = {r.split(" | ")[0]: r for r in TABLES["ddnet-inputs"](tmp_path).splitlines()[2:]}
+    rgd, depth, gd = rows["| `rgd`"], rows["| `depth`"], rows["| `gd`"]
+    assert "| 1/4 = 25.0% (4.6-69.9) | - | 8/10 = 80.0%" in rgd  # the shipped weights' kept validation runs
+    assert "| 3/4 = 75.0% (30.1-95.4) | 2:0, p = 0.5 | 6/10 = 60.0%" in depth
+    assert "| -20.0 pts, p = 0.5 (0:2) |" in depth and depth.endswith("| +30.0 pts, p = 0.25 (3:0) | - |")
+    assert gd == "| `gd` | grey level and height | - | - | - | - | - | - | - |"  # not measured: dashes

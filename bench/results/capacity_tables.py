@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bench.errors import BenchError
-from bench.results.cells import rate_cell, summary_or_none
+from bench.results.cells import kept_runs, pair_cell, rate_cell, summary_or_none, validation_cell, validation_pair
 from bench.results.compare import compare_runs
-from bench.results.runs import SELECTION_FILE, SELECTION_FOLDERS, SHIPPED_LABEL
+from bench.results.runs import SHIPPED_LABEL
 
 LARGE = "ddnet-large"
 REGIMES = ("ycb_ur5", "ycb_ur5_stereo", "ycb_floating", "random-test_ur5")
@@ -27,7 +27,6 @@ MIXED_RUNS = {"ycb_ur5": "depth/ddnet-mixed_ycb_ur5_perfect", "ycb_ur5_stereo": 
 # The issue's goal: above the centroid on YCB (both robots), above the Dex-Net-like policy on the test split.
 RIVALS = {"ycb_ur5": "depth/centroid_ycb_ur5_perfect", "ycb_floating": "centroid_ycb_floating",
           "random-test_ur5": "dexnet_random-test_ur5", "ycb_ur5_stereo": "depth/centroid_ycb_ur5_stereo"}
-DEPTH_OF_FOLDER = {folder: depth for depth, folder in SELECTION_FOLDERS.items()}
 
 
 @dataclass
@@ -39,19 +38,6 @@ class Network:
     runs: dict[str, Path] = field(default_factory=dict)  # regime -> run folder
     larger: bool = False  # one of make train-ddnet-large's networks
     latency: dict[int, Path] = field(default_factory=dict)  # threads -> a plan_latency file
-
-
-def _kept(folder: Path, label: str | None = None) -> dict[str, list[Path]]:
-    """A --keep-runs folder's runs of the chosen weights (or of `label`'s), by depth."""
-    path = folder / SELECTION_FILE
-    if not path.is_file():
-        return {}
-    doc = json.loads(path.read_text())
-    entry = doc.get(label) if label else doc["candidates"][doc["chosen"]]
-    out: dict[str, list[Path]] = {}
-    for rel in (entry or {}).get("runs", []):
-        out.setdefault(DEPTH_OF_FOLDER[Path(rel).parts[0]], []).append(folder / rel)
-    return out
 
 
 def _model(weights: Path) -> dict:
@@ -69,17 +55,17 @@ def networks(root: Path, shipped_model: dict | None = None) -> list[Network]:
     large = sorted(p for p in (root / LARGE).glob("*-weights") if (p / "config.json").is_file())
     kept_shipped: dict[str, list[Path]] = {}
     for w in large:
-        kept_shipped = kept_shipped or _kept(root / LARGE / w.name.replace("-weights", "-validation"), SHIPPED_LABEL)
+        kept_shipped = kept_shipped or kept_runs(root / LARGE / w.name.replace("-weights", "-validation"), SHIPPED_LABEL)
     found = [Network("ddnet (shipped)", shipped_model or {}, "perfect", kept_shipped,
                      {k: root / v for k, v in SHIPPED_RUNS.items()}, latency={2: root / "plan_ddnet.json"})]
     mixed = root / "depth" / "ddnet-mixed-weights"
     if (mixed / "config.json").is_file():
         found.append(Network("ddnet-mixed", _model(mixed), _trained_depth(mixed),
-                             _kept(root / "depth" / "ddnet-mixed-validation"),
+                             kept_runs(root / "depth" / "ddnet-mixed-validation"),
                              {k: root / v for k, v in MIXED_RUNS.items()}))
     for w in large:
         name = w.name.removesuffix("-weights")
-        found.append(Network(name, _model(w), _trained_depth(w), _kept(root / LARGE / f"{name}-validation"),
+        found.append(Network(name, _model(w), _trained_depth(w), kept_runs(root / LARGE / f"{name}-validation"),
                              {k: root / LARGE / f"{name}_{k}" for k in REGIMES}, larger=True,
                              latency={t: root / LARGE / f"plan_{name}_{t}threads.json" for t in (1, 2)}))
     return found
@@ -96,37 +82,10 @@ def _parameters(root: Path, model: dict) -> str:
     return "-"
 
 
-def _validation_cell(runs: list[Path]) -> str:
-    summaries = [summary_or_none(r) for r in runs]
-    if not runs or any(s is None for s in summaries):
-        return "-"
-    return rate_cell({"successes": sum(s["successes"] for s in summaries), "trials": sum(s["trials"] for s in summaries)})
-
-
 def _latency_cell(net: Network) -> str:
     """Median planning time (ms) at each thread count measured (`python -m bench.measure.plan_latency`)."""
     found = [(t, json.loads(p.read_text())["median_ms"]) for t, p in sorted(net.latency.items()) if p.is_file()]
     return " / ".join(f"{ms:.0f} ms ({t} thr.)" for t, ms in found) or "-"
-
-
-def _validation_pair(runs: list[Path], shipped: list[Path]) -> str:
-    """Scenes only this network grasps : scenes only the other one does, over validation runs paired by depth and
-    set, and the exact McNemar p."""
-    from bench.stats import mcnemar_exact
-
-    def key(run: Path) -> tuple[str, str]:  # (depth folder, set): the same scenes
-        return run.parent.parent.name, run.parent.name
-
-    theirs = {key(r): r for r in shipped}
-    pairs = [(r, theirs[key(r)]) for r in runs if key(r) in theirs]
-    if not pairs or len(pairs) != len(runs):
-        return "-"
-    try:
-        tables = [compare_runs(a, b)["table"] for a, b in pairs]
-    except BenchError:
-        return "not the same scenes"
-    a, b = sum(t["a_only"] for t in tables), sum(t["b_only"] for t in tables)
-    return f"{a}:{b}, p = {mcnemar_exact(a, b):.2g}"
 
 
 def _shipped_model(root: Path) -> dict:
@@ -149,26 +108,16 @@ def capacity_success_table(root: Path) -> str:
     mixed = next((n for n in nets if n.name == "ddnet-mixed"), None)
     for net in nets:
         backbone = net.model.get("backbone", "hourglass") + (f", width {net.model['width']}" if net.model.get("width") else "")
-        cells = [_validation_cell(net.validation.get(d, [])) for d in ("perfect", "stereo")]
+        cells = [validation_cell(net.validation.get(d, [])) for d in ("perfect", "stereo")]
         cells.append("-" if net is nets[0] else " / ".join(
-            _validation_pair(net.validation.get(d, []), nets[0].validation.get(d, [])) for d in ("perfect", "stereo")))
-        cells.append("-" if not net.larger or mixed is None else _validation_pair(
+            validation_pair(net.validation.get(d, []), nets[0].validation.get(d, [])) for d in ("perfect", "stereo")))
+        cells.append("-" if not net.larger or mixed is None else validation_pair(
             [r for runs in net.validation.values() for r in runs], [r for runs in mixed.validation.values() for r in runs]))
         cells += [rate_cell(summary_or_none(net.runs[k])) if k in net.runs else "-" for k in REGIMES]
         cells.append(_latency_cell(net))
         rows.append(f"| `{net.name}` | {backbone} | {_parameters(root, net.model)} | {net.depth} depth | "
                     + " | ".join(cells) + " |")
     return "\n".join(rows) + "\n"
-
-
-def _pair_cell(a: Path, b: Path) -> str:
-    if summary_or_none(a) is None or summary_or_none(b) is None:
-        return "-"
-    try:
-        r = compare_runs(a, b)
-    except BenchError:
-        return "not the same scenes"
-    return f"{100 * r['difference']:+.1f} pts, p = {r['p_value']:.2g} ({r['table']['a_only']}:{r['table']['b_only']})"
 
 
 def goal_table(root: Path) -> str:
@@ -183,6 +132,6 @@ def goal_table(root: Path) -> str:
                 continue
             rival = root / RIVALS[k]
             rows.append(f"| `{net.name}` | {REGIME_NAMES[k]} | {rate_cell(summary_or_none(run))} | "
-                        f"{_pair_cell(run, root / SHIPPED_RUNS[k])} | `{Path(RIVALS[k]).name.split('_')[0]}` | "
-                        f"{rate_cell(summary_or_none(rival))} | {_pair_cell(run, rival)} |")
+                        f"{pair_cell(run, root / SHIPPED_RUNS[k])} | `{Path(RIVALS[k]).name.split('_')[0]}` | "
+                        f"{rate_cell(summary_or_none(rival))} | {pair_cell(run, rival)} |")
     return "\n".join(rows) + "\n"

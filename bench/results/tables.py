@@ -18,7 +18,7 @@ import statistics
 from pathlib import Path
 
 from bench.errors import BenchError
-from bench.results import capacity_tables, depth_tables
+from bench.results import capacity_tables, depth_tables, inputs_tables
 from bench.results.cells import rate_cell, summary_or_none
 from bench.results.compare import compare_runs
 from bench.results.runs import CRASHED, FAILURE_REASONS, TRIALS_FILE, format_rate, read_json, read_trials
@@ -416,6 +416,7 @@ def depth_table(root: Path) -> str:
 
 TABLES = {"graded-grid": graded_grid_table, "graded-grid-curve": graded_curve_table, "ddnet-capacity": capacity_table, "depth": depth_table, "depth-retrained": depth_tables.retrained_table,
           "ddnet-capacity-success": capacity_tables.capacity_success_table, "ddnet-goal": capacity_tables.goal_table,
+          "ddnet-inputs": inputs_tables.inputs_table,
           "stereo-planes": depth_tables.planes_table, "stereo-invalid": depth_tables.invalid_table, "clutter": clutter_table, "clutter-physics": clutter_physics_table, "comparison": comparison_table, "failures": failure_table, "ablation": ablation_table, "pairs": pairs_table, "perf": perf_table,
           "closed-loop": closed_loop_table, "judge-cases": judge_cases_table,
           "sensitivity": sensitivity_table, "perf-before": perf_before_table, "byo": byo_table,
