@@ -304,7 +304,8 @@ def warm_up_worker(verb: str, policy: str) -> None:
 
 def _prestart(args: argparse.Namespace) -> None:
     """Local workers started before the verb's own imports, so that theirs overlap (bench.execution.backends.prestart_workers)."""
-    if getattr(args, "workers", 0) > 0 and getattr(args, "backend", "") == "local":
+    packing = args.command == "labels" and args.action == "pack"  # the one action of such a verb with no workers
+    if getattr(args, "workers", 0) > 0 and getattr(args, "backend", "") == "local" and not packing:
         from bench.execution.backends import prestart_workers
 
         prestart_workers(args.workers, functools.partial(warm_up_worker, args.command, getattr(args, "policy", "")))
