@@ -25,7 +25,7 @@ Writes OUT/perf.json and OUT/perf.md (the README quotes the table). Measured:
   attempt and per cleared object (`--only clutter`);
 - stereo: `bench run --depth stereo` against perfect depth on the same scenes (centroid, UR5, 1 worker,
   caches warm): trials per minute of each, their ratio, and the seconds one stereo observation adds
-  (`--only stereo`).
+  (`--only stereo`). `--only short` re-measures the 40-trial rows alone.
 """
 
 from __future__ import annotations
@@ -536,7 +536,7 @@ def main() -> None:
     parser.add_argument("--plan-observations", type=int, default=30)
     parser.add_argument("--out", default="results/baselines/perf")
     parser.add_argument("--clutter-scenes", type=int, default=10)
-    parser.add_argument("--only", choices=["benchmark", "memory", "memory-repeated", "graded", "clutter", "stereo"],
+    parser.add_argument("--only", choices=["benchmark", "short", "memory", "memory-repeated", "graded", "clutter", "stereo"],
                         default=None, help="re-measure one part, keeping the others in OUT/perf.json "
                                            "(memory-repeated: only the memory part's repeated passes)")
     args = parser.parse_args()
@@ -546,6 +546,8 @@ def main() -> None:
         if args.only == "benchmark":
             doc["benchmark"] = {robot: {**benchmark_rates(robot, args.limit, args.poses), "git_commit": git_commit()}
                                 for robot in ("floating", "ur5")}
+            doc["short_run"] = short_run_rates()
+        elif args.only == "short":  # the 40-trial rows alone (a few minutes)
             doc["short_run"] = short_run_rates()
         elif args.only == "memory":
             doc["memory"] = memory_growth(args.memory_trials, workers=2)
@@ -559,7 +561,7 @@ def main() -> None:
             doc["stereo"] = stereo_rates(args.limit or 20, 2 if not args.limit else args.poses)
         else:
             doc["graded"] = graded_rates(args.limit, args.poses)
-        if args.only not in ("benchmark", "memory-repeated"):
+        if args.only not in ("benchmark", "short", "memory-repeated"):
             doc[args.only]["git_commit"] = git_commit()
         (out / "perf.json").write_text(json.dumps(doc, indent=1) + "\n")
         (out / "perf.md").write_text(markdown(doc))
