@@ -212,12 +212,13 @@ def paired_against(chosen: dict, other: dict, bases: list) -> dict:
         by_depth[depth] = _discordant([chosen["runs"][i] for i in runs], [other["runs"][i] for i in runs])
     chosen_only, other_only = (sum(c[i] for c in by_depth.values()) for i in (0, 1))
     p = mcnemar_exact(chosen_only, other_only)
+    per_depth = {depth: {"p_value": mcnemar_exact(a, b), "chosen_only": a, f"{AGAINST_LABEL}_only": b}
+                 for depth, (a, b) in by_depth.items()}
     # A win summed over two depths must not hide a significant loss at one (the benchmark's default is perfect).
-    loses_at = [d for d, (a, b) in by_depth.items() if b > a and mcnemar_exact(a, b) < BEATS_P]
+    loses_at = [d for d, (a, b) in by_depth.items() if b > a and per_depth[d]["p_value"] < BEATS_P]
     return {"p_value": p, "chosen_only": chosen_only, f"{AGAINST_LABEL}_only": other_only,
             "beats": chosen_only > other_only and p < BEATS_P and not loses_at, "loses_at": loses_at,
-            "by_depth": {depth: {"p_value": mcnemar_exact(a, b), "chosen_only": a, f"{AGAINST_LABEL}_only": b}
-                         for depth, (a, b) in by_depth.items()}}
+            "by_depth": per_depth}
 
 
 def keep_runs(run: Path, doc: dict, dest: Path) -> None:

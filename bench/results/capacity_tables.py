@@ -10,9 +10,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bench.errors import BenchError
 from bench.results.cells import kept_runs, pair_cell, rate_cell, summary_or_none, validation_cell, validation_pair
-from bench.results.compare import compare_runs
 from bench.results.runs import SHIPPED_LABEL
 
 LARGE = "ddnet-large"
@@ -99,11 +97,10 @@ def _shipped_model(root: Path) -> dict:
 def capacity_success_table(root: Path) -> str:
     """Parameters against success: every DD-Net on the validation scenes of both training sets (each depth) and
     on the benchmark's regimes."""
-    rows = ["| network | backbone | parameters | trained on | validation, perfect depth | validation, stereo depth | "
-            + " | ".join(REGIME_NAMES[k] for k in REGIMES) + " | planning, median |", "|---" * (8 + len(REGIMES)) + "|"]
-    rows[0] = rows[0].replace(" | YCB, UR5 |", " | validation vs shipped, perfect / stereo (this-only:shipped-only) "
-                              "| validation vs `ddnet-mixed`, both depths | YCB, UR5 |", 1)
-    rows[1] += "---|"
+    columns = ["network", "backbone", "parameters", "trained on", "validation, perfect depth", "validation, stereo depth",
+               "validation vs shipped, perfect / stereo (this-only:shipped-only)",
+               "validation vs `ddnet-mixed`, both depths", *(REGIME_NAMES[k] for k in REGIMES), "planning, median"]
+    rows = ["| " + " | ".join(columns) + " |", "|---" * len(columns) + "|"]
     nets = networks(root, _shipped_model(root))
     mixed = next((n for n in nets if n.name == "ddnet-mixed"), None)
     for net in nets:
