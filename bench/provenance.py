@@ -4,6 +4,7 @@ physics and assets."""
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import subprocess
 from importlib.metadata import PackageNotFoundError, version
@@ -14,14 +15,19 @@ import numpy as np
 PACKAGES = ("graspbench", "mujoco", "coacd", "trimesh", "numpy", "torch", "opencv-python-headless")
 
 
+@functools.cache
+def installed_version(package: str) -> str:
+    """The installed version of `package` ("not installed" when it is not). Kept per process:
+    it cannot change under a running process, and each lookup reads the package's metadata
+    from disk (2 ms; cache keys ask for it per object)."""
+    try:
+        return version(package)
+    except PackageNotFoundError:
+        return "not installed"
+
+
 def package_versions() -> dict[str, str]:
-    out = {}
-    for p in PACKAGES:
-        try:
-            out[p] = version(p)
-        except PackageNotFoundError:
-            out[p] = "not installed"
-    return out
+    return {p: installed_version(p) for p in PACKAGES}
 
 
 def git_commit() -> str:

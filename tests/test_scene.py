@@ -69,6 +69,30 @@ def test_the_robot_is_out_of_view_when_observing(shapes):
         assert np.array_equal(obs.mask, alone.mask)
 
 
+def test_a_frame_whose_scene_fills_up_is_drawn_whole(shapes, monkeypatch):
+    """The renderer's scene is sized to the model; one too small (here room for one geom)
+    is made larger and the frame drawn again, so no geom is dropped from the image."""
+    import bench.sim.render as render
+
+    obj = shapes["box_4x6x14"]
+    scene, whole = _render(obj, seed=0)
+    monkeypatch.setattr(render, "_scene_room", lambda model: 1)
+
+    def fresh_renderers() -> None:  # the next render binds the model afresh, with the scene's new size
+        for r in render._SHARED.values():
+            r.close()
+        render._SHARED.clear()
+
+    fresh_renderers()
+    try:
+        _, again = _render(obj, seed=0)
+    finally:
+        fresh_renderers()
+    assert again.mask.sum() > 100
+    np.testing.assert_array_equal(again.depth, whole.depth)
+    np.testing.assert_array_equal(again.rgb, whole.rgb)
+
+
 @pytest.mark.slow
 def test_every_ycb_object_settles_without_warnings():
     """The benchmark's own 78 x 5 YCB scenes (bench run's scene seeds): at most 1% never come to

@@ -23,7 +23,6 @@ import subprocess
 import sys
 import tempfile
 from dataclasses import asdict, dataclass
-from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +30,7 @@ from tqdm import tqdm
 
 from bench.cache import cache_root, entry_lock, load_entry, warn, write_atomic, write_entry
 from bench.objects.mesh_arrays import MeshArrays
+from bench.provenance import installed_version
 
 CHILD = Path(__file__).with_name("coacd_child.py")
 
@@ -71,7 +71,7 @@ def cache_key(mesh: MeshArrays, cfg: DecompConfig) -> str:
     h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
     h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
     h.update(json.dumps(cfg.coacd_params(), sort_keys=True).encode())
-    h.update(version("coacd").encode())
+    h.update(installed_version("coacd").encode())
     return h.hexdigest()[:32]
 
 

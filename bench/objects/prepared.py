@@ -18,7 +18,6 @@ import io
 import json
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +26,7 @@ from bench.cache import cache_enabled, cache_root, code_digest, load_entry, writ
 from bench.objects.mesh_arrays import MeshArrays
 from bench.objects.normalize import MassProperties, NormalizeConfig
 from bench.objects.sets import ObjectSpec
+from bench.provenance import installed_version
 
 
 @dataclass(frozen=True)
@@ -46,7 +46,7 @@ def prepared_key(spec: ObjectSpec, ncfg: NormalizeConfig) -> str:
         except OSError:
             source = f"unreadable:{source}"  # never stored: preparing it raises MeshError
     made_from = {k: v for k, v in asdict(spec).items() if k != "set_name"}
-    doc = json.dumps([made_from, source, asdict(ncfg), code_digest(), version("trimesh")], sort_keys=True)
+    doc = json.dumps([made_from, source, asdict(ncfg), code_digest(), installed_version("trimesh")], sort_keys=True)
     return hashlib.sha256(doc.encode()).hexdigest()[:32]
 
 

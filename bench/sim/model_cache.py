@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import mujoco
@@ -37,16 +38,18 @@ def _entry_path(key: str) -> Path:
     return cache_root() / "models" / key[:2] / f"{key}.mjb"
 
 
-def compile_cached(spec: mujoco.MjSpec, made_from: list) -> mujoco.MjModel:
+def compile_cached(spec: mujoco.MjSpec | Callable[[], mujoco.MjSpec], made_from: list) -> mujoco.MjModel:
     """spec.compile(), or the same model from the cache; `made_from`: everything the spec
-    was built from (JSON-able), which with the code and MuJoCo's version is the key."""
+    was built from (JSON-able), which with the code and MuJoCo's version is the key. `spec`
+    may be a function that builds it, called only on a miss (building a trial's spec costs
+    5-10 ms an object, as much as reading the model)."""
     if not cache_enabled("model"):
-        return spec.compile()
+        return (spec() if callable(spec) else spec).compile()
     path = _entry_path(key := model_key(made_from))
     cached = load_entry(path, key, _from_mjb, "a MuJoCo model")
     if cached is not None:
         return cached
-    model = spec.compile()
+    model = (spec() if callable(spec) else spec).compile()
     buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
     mujoco.mj_saveModel(model, None, buf)
     write_entry(path, key, buf.tobytes())

@@ -68,7 +68,7 @@ class Renderer:
         self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
         self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
-        self._scene = mujoco.MjvScene(model, maxgeom=4000)
+        self._scene = mujoco.MjvScene(model, maxgeom=_scene_room(model))
         self._model = model
         self._texture_crc = self._texture_checksum(model)  # the context holds the textures as they are now
 
@@ -94,6 +94,9 @@ class Renderer:
         self._cam.fixedcamid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
         scn = self._scene
         mujoco.mjv_updateScene(model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, scn)
+        while scn.ngeom >= scn.maxgeom:  # full: MuJoCo dropped what did not fit; again with room for it
+            scn = self._scene = mujoco.MjvScene(model, maxgeom=4 * scn.maxgeom)
+            mujoco.mjv_updateScene(model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, scn)
 
         mujoco.mjr_render(self._rect, scn, self._ctx)
         mujoco.mjr_readPixels(self._rgb, None, self._rect, self._ctx)
@@ -136,6 +139,13 @@ class Renderer:
             self._ctx.free()
             self._ctx = None
         self._gl.free()
+
+
+def _scene_room(model: mujoco.MjModel) -> int:
+    """Room for what a frame of `model` draws: its geoms and sites, with a margin (tendons, and
+    what other flags add). A scene's size is what its allocation costs: 4,000 took 9 ms an object
+    against 0.6 ms for 300; one that fills up is made larger and the frame drawn again."""
+    return model.ngeom + model.nsite + 2 * model.ntendon + 64
 
 
 _SHARED: dict[tuple[int, int], Renderer] = {}

@@ -54,18 +54,8 @@ class TrialState:
         """`alone_model`: build_scene_model(obj, scene_cfg)'s model, or a function that gives it,
         when the caller has it (one compile less per object)."""
         self.obj, self.scene_cfg, self.cfg = obj, scene_cfg, trial_cfg
-        spec = self._world_spec()
         self.robot: Robot = make_robot(trial_cfg.robot)
-        self.robot.build(spec, trial_cfg.gripper)
-        # The deepest of all the scene's contacts, found in C after each step's collision pass
-        # (MuJoCo's contact sensor over every contact, its minimum distance): the penetration check
-        # reads two numbers a step instead of the contact array. A sensor changes nothing in the dynamics.
-        spec.add_sensor(name=DEEPEST_CONTACT, type=mujoco.mjtSensor.mjSENS_CONTACT,
-                        intprm=[(1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND))
-                                | (1 << int(mujoco.mjtConDataField.mjCONDATA_DIST)), 1, 1])  # found, dist; mindist; 1
-        apply_contact_settings(spec, scene_cfg.physics)
-        self.spec = spec
-        self.model = compile_cached(spec, self._model_inputs())
+        self.model = compile_cached(self._trial_spec, self._model_inputs())  # the spec is built on a miss only
         self.data = mujoco.MjData(self.model)
         self._sensordata = self.data.sensordata  # a view of data's own buffer, fetched once
         self.robot.bind(self.model)
@@ -116,6 +106,19 @@ class TrialState:
         self.use_compiled = compiled.enabled()
         self._loop: compiled.StepLoop | None = None
         self._loop_arrays: dict[str, np.ndarray] = {}
+
+    def _trial_spec(self) -> mujoco.MjSpec:
+        """The world with the robot and the penetration check's sensor: what the model compiles from."""
+        spec = self._world_spec()
+        self.robot.build(spec, self.cfg.gripper)
+        # The deepest of all the scene's contacts, found in C after each step's collision pass
+        # (MuJoCo's contact sensor over every contact, its minimum distance): the penetration check
+        # reads two numbers a step instead of the contact array. A sensor changes nothing in the dynamics.
+        spec.add_sensor(name=DEEPEST_CONTACT, type=mujoco.mjtSensor.mjSENS_CONTACT,
+                        intprm=[(1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND))
+                                | (1 << int(mujoco.mjtConDataField.mjCONDATA_DIST)), 1, 1])  # found, dist; mindist; 1
+        apply_contact_settings(spec, self.scene_cfg.physics)
+        return spec
 
     # --- which objects the trial's checks look at (one, unless the scene holds several) -----
     def _world_spec(self) -> mujoco.MjSpec:
