@@ -50,8 +50,8 @@ from bench.sim.clutter import (
     BodyHandles,
     ClutterConfig,
     ClutterScene,
-    build_clutter_model,
     check_fits,
+    clutter_model,
     clutter_seed,
     draw_objects,
     draw_spares,
@@ -176,8 +176,8 @@ def scene_models(cfg: RunConfig, objs: list) -> tuple[mujoco.MjModel, mujoco.MjM
     """A scene's robot-free model, and for a pile the walled one it is dropped into (BenchError
     when the objects cannot fit the workspace)."""
     check_fits(objs, cfg.clutter)
-    _, model = build_clutter_model(objs, cfg.scene)
-    walled = build_clutter_model(objs, cfg.scene, cfg.clutter)[1] if cfg.clutter.kind == "pile" else None
+    model = clutter_model(objs, cfg.scene)
+    walled = clutter_model(objs, cfg.scene, cfg.clutter) if cfg.clutter.kind == "pile" else None
     return model, walled
 
 

@@ -37,7 +37,7 @@ from bench.provenance import package_versions
 from bench.results.runs import SCENES_FILE, TIMINGS_FILE, is_crashed
 from bench.sim.clutter import (
     ClutterConfig,
-    build_clutter_model,
+    clutter_model,
     clutter_scene_config,
     clutter_seed,
     settled_clutter_scene,
@@ -75,8 +75,8 @@ def label_scene(cfg: ClutterDatasetConfig, index: int, specs: list, out: Path) -
     """Settle, render, sample, label and write one cluttered image; its scenes.jsonl record."""
     objs = [build_object(s) for s in specs]
     seed = clutter_seed(cfg.seed, index)
-    _, model = build_clutter_model(objs, cfg.scene)
-    walled = build_clutter_model(objs, cfg.scene, cfg.clutter)[1] if cfg.clutter.kind == "pile" else None
+    model = clutter_model(objs, cfg.scene)
+    walled = clutter_model(objs, cfg.scene, cfg.clutter) if cfg.clutter.kind == "pile" else None
     scene = settled_clutter_scene(objs, seed, cfg.scene, cfg.clutter, model, walled)
     base_jaw = cfg.trial.gripper.jaw
     envs: dict[float, ClutterTrialEnv] = {}

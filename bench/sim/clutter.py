@@ -26,6 +26,8 @@ that is one error line (`check_fits`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import hashlib
 import json
 from dataclasses import asdict, dataclass, field, replace
@@ -168,15 +170,26 @@ def clutter_model_inputs(objs: list[SimObject], cfg: SceneConfig, walls: Clutter
             asdict(walls) if walls is not None else None]
 
 
+def clutter_model(objs: list[SimObject], cfg: SceneConfig, walls: ClutterConfig | None = None) -> mujoco.MjModel:
+    """The clutter scene's model, read from the model cache when it was compiled before (its
+    spec is then never built)."""
+    return _compiled(objs, cfg, walls, lambda: clutter_spec(objs, cfg, walls))
+
+
 def build_clutter_model(objs: list[SimObject], cfg: SceneConfig,
                         walls: ClutterConfig | None = None) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
+    """The clutter scene's spec and its model (clutter_model, when the spec is not needed)."""
     spec = clutter_spec(objs, cfg, walls)
+    return spec, _compiled(objs, cfg, walls, spec)
+
+
+def _compiled(objs: list[SimObject], cfg: SceneConfig, walls: ClutterConfig | None,
+              spec: mujoco.MjSpec | Callable[[], mujoco.MjSpec]) -> mujoco.MjModel:
     try:
-        model = compile_cached(spec, clutter_model_inputs(objs, cfg, walls))
+        return compile_cached(spec, clutter_model_inputs(objs, cfg, walls))
     except Exception as exc:
         ids = ", ".join(o.spec.id for o in objs)
         raise BenchError(f"{ids}: MuJoCo cannot compile this clutter scene ({exc})".splitlines()[0]) from None
-    return spec, model
 
 
 @dataclass

@@ -27,7 +27,7 @@ from bench.policy import Observation
 from bench.provenance import object_hash
 from bench.sim.model_cache import is_cached
 from bench.sim.observation import observe, place_object
-from bench.sim.scene import Scene, SceneConfig, build_scene_model, scene_model_inputs
+from bench.sim.scene import Scene, SceneConfig, scene_model, scene_model_inputs, scene_spec
 from bench.sim.scene_cache import scene_key, settled_scene
 from bench.sim.trial import TrialConfig, TrialEnv
 
@@ -39,7 +39,7 @@ class ObjectSim:
     trial_cfg: TrialConfig
     scene_key: str  # bench.sim.scene_cache.scene_key: the key its settled scenes share
     asset_hash: str  # bench.provenance.object_hash: what the object was, as simulated
-    _scene: tuple[mujoco.MjSpec, mujoco.MjModel] | None = None  # build_scene_model's, when built
+    _scene_model: mujoco.MjModel | None = None  # when read or compiled
     _envs: dict[TrialConfig, TrialEnv] = field(default_factory=dict)
 
     @classmethod
@@ -50,23 +50,21 @@ class ObjectSim:
         obj = build_object(spec)
         sim = cls(obj, scene_cfg, trial_cfg or TrialConfig(), scene_key(obj, scene_cfg), object_hash(obj))
         if not is_cached(scene_model_inputs(obj, scene_cfg)):
-            sim._built_scene()  # compiled here: a model that does not compile is this object's error
+            sim.scene_model  # compiled here: a model that does not compile is this object's error
         return sim
-
-    def _built_scene(self) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
-        if self._scene is None:
-            self._scene = build_scene_model(self.obj, self.scene_cfg)
-        return self._scene
 
     @property
     def scene_model(self) -> mujoco.MjModel:
         """The robot-free scene model (table, camera, object), read or compiled on first use."""
-        return self._built_scene()[1]
+        if self._scene_model is None:
+            self._scene_model = scene_model(self.obj, self.scene_cfg)
+        return self._scene_model
 
     @property
     def scene_spec(self) -> mujoco.MjSpec:
-        """The robot-free scene's spec, for `bench scene`'s XML."""
-        return self._built_scene()[0]
+        """The robot-free scene's spec, for `bench scene`'s XML: built when asked for, not kept
+        (it holds a copy of the meshes)."""
+        return scene_spec(self.obj, self.scene_cfg)
 
     def scene(self, seed: int) -> Scene:
         """The scene of `seed`, settled (UnsettledScene when the object never comes to rest)."""

@@ -44,6 +44,7 @@ same test (bench.sim.trial.phases, release).
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import mujoco
@@ -326,13 +327,23 @@ def scene_spec(obj: SimObject, cfg: SceneConfig) -> mujoco.MjSpec:
     return spec
 
 
+def scene_model(obj: SimObject, cfg: SceneConfig) -> mujoco.MjModel:
+    """The scene model (table, camera, object), read from the model cache when it was compiled
+    before: its spec, which holds another copy of the meshes, is then never built."""
+    return _compiled(obj, cfg, lambda: scene_spec(obj, cfg))
+
+
 def build_scene_model(obj: SimObject, cfg: SceneConfig) -> tuple[mujoco.MjSpec, mujoco.MjModel]:
+    """The scene's spec and its model (scene_model, when the spec is not needed)."""
     spec = scene_spec(obj, cfg)
+    return spec, _compiled(obj, cfg, spec)
+
+
+def _compiled(obj: SimObject, cfg: SceneConfig, spec: mujoco.MjSpec | Callable[[], mujoco.MjSpec]) -> mujoco.MjModel:
     try:
-        model = compile_cached(spec, scene_model_inputs(obj, cfg))
+        return compile_cached(spec, scene_model_inputs(obj, cfg))
     except Exception as exc:
         raise BenchError(f"{obj.spec.source}: MuJoCo cannot compile this object ({exc})".splitlines()[0]) from None
-    return spec, model
 
 
 def in_view(pos: np.ndarray, cfg: SceneConfig, margin: float = 0.05) -> bool:
@@ -348,7 +359,7 @@ def make_scene(obj: SimObject, seed: int, cfg: SceneConfig | None = None,
     Raises UnsettledScene when no drop does."""
     cfg = cfg or SceneConfig()
     if model is None:
-        _, model = build_scene_model(obj, cfg)
+        model = scene_model(obj, cfg)
     data = mujoco.MjData(model)
     adr = object_qpos_adr(model)
     rng = np.random.default_rng(seed)

@@ -23,7 +23,7 @@ import numpy as np
 from bench.objects.asset import SimObject
 from bench.policy import Observation
 from bench.provenance import object_hash
-from bench.sim.clutter import BodyHandles, ClutterScene, build_clutter_model, clutter_spec, object_body, place_objects
+from bench.sim.clutter import BodyHandles, ClutterScene, clutter_model, clutter_spec, object_body, place_objects
 from bench.sim.observation import observe
 from bench.sim.scene import SceneConfig
 from bench.sim.trial.config import TrialConfig
@@ -58,7 +58,7 @@ class ClutterTrialEnv(TrialEnv):
                 asdict(self.scene_cfg), asdict(self.cfg)]
 
     def _build_alone_model(self) -> mujoco.MjModel:
-        return build_clutter_model(self.objs, self.scene_cfg)[1]
+        return clutter_model(self.objs, self.scene_cfg)
 
     def _body_names(self) -> list[str]:
         return [object_body(i) for i in range(len(self.objs))]

@@ -32,7 +32,7 @@ from bench.sim.scene import (
     Scene,
     SceneConfig,
     apply_contact_settings,
-    build_scene_model,
+    scene_model,
     scene_spec,
     warnings_raised,
 )
@@ -129,7 +129,7 @@ class TrialState:
         return ["trial", object_hash(self.obj), self.obj.spec.id, asdict(self.scene_cfg), asdict(self.cfg)]
 
     def _build_alone_model(self) -> mujoco.MjModel:
-        return build_scene_model(self.obj, self.scene_cfg)[1]
+        return scene_model(self.obj, self.scene_cfg)
 
     def _alone_copy(self) -> mujoco.MjData:
         """The robot-free copy, loaded, holding the last reset's scene (or what moved it since)."""
