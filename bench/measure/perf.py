@@ -207,6 +207,9 @@ def benchmark_rates(robot: str, limit: int, poses: int) -> dict:
             t0 = time.perf_counter()
             run_benchmark(cfg, Path(tmp) / "cold", show_progress=False, execution=ExecConfig(workers=1))
             cold_wall = time.perf_counter() - t0
+        # settling every scene (dropped, stepped to rest; with its look checks): physics that a first
+        # run must do and the limit leaves out, so the first run's ratio cannot pass limit / (limit + this)
+        cold_settle_s = sum(r["timings"].get("settle", 0.0) for r in read_trials(Path(tmp) / "cold" / TIMINGS_FILE))
         with recording() as tape:  # this run fills the caches the runs below use, as any earlier run would
             run_benchmark(cfg, Path(tmp) / "rec", show_progress=False, save_observations=False)
         n = _trials(Path(tmp) / "rec")
@@ -232,6 +235,8 @@ def benchmark_rates(robot: str, limit: int, poses: int) -> dict:
             # the first run is set against the replay nearest it (after the recording run)
             "first_run_trials_per_min_1_worker": round(60 * n / cold_wall),
             "first_run_vs_limit": round(limits[0] / cold_wall, 3),
+            "first_run_settle_s": round(cold_settle_s, 1),
+            "first_run_ceiling": round(limits[0] / (limits[0] + cold_settle_s), 3),
             "end_to_end_trials_per_min_2_workers": round(60 * n / walls[2]),
             # each run's wall against the limit beside it: a machine that slowed between the two runs
             # does not read as a worse speed-up (the raw ratio of the walls is kept beside it)
@@ -249,7 +254,8 @@ def short_run_rates() -> dict:
     for robot in ("floating", "ur5"):
         r = benchmark_rates(robot, 20, 2)
         out[robot] = {k: r[k] for k in ("trials", "physics_limit_trials_per_min", "end_to_end_vs_limit",
-                                        "first_run_vs_limit", "limit_spread", "wall_s")}
+                                        "first_run_vs_limit", "first_run_settle_s", "first_run_ceiling",
+                                        "limit_spread", "wall_s", "limit_replays_s")}
     out["git_commit"] = git_commit()
     return out
 
@@ -485,6 +491,11 @@ def markdown(doc: dict) -> str:
                   f"**{100 * fl['end_to_end_vs_limit']:.0f}%** / **{100 * ur['end_to_end_vs_limit']:.0f}%** | >= 75% |"),
                  (f"| the same on an empty cache | {100 * fl['first_run_vs_limit']:.0f}% / "
                   f"{100 * ur['first_run_vs_limit']:.0f}% | >= 50% |")]
+        if "first_run_ceiling" in fl:
+            rows.append(f"| the same: settling its scenes (physics the limit leaves out), and the most the ratio could "
+                        f"be with nothing else left, floating / ur5 | {fl['first_run_settle_s']:.1f} s, "
+                        f"{100 * fl['first_run_ceiling']:.0f}% / {ur['first_run_settle_s']:.1f} s, "
+                        f"{100 * ur['first_run_ceiling']:.0f}% | |")
     rows += [(f"| labelling, 1 worker | {lab['candidates_per_min_1_worker']:,} candidates/min = "
              f"**{100 * lab['labelling_vs_limit']:.0f}%** of its physics limit "
              f"({lab['physics_limit_candidates_per_min']:,}) | >= 70% |"),
