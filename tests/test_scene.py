@@ -69,6 +69,27 @@ def test_the_robot_is_out_of_view_when_observing(shapes):
         assert np.array_equal(obs.mask, alone.mask)
 
 
+def test_cached_models_are_read_without_building_their_specs(shapes, monkeypatch):
+    """A model in the model cache is read as it is: building its spec (the meshes copied into
+    an MjSpec, 5-10 ms an object) happens only on a miss."""
+    import bench.sim.scene as scene_module
+    import bench.sim.trial.state as state_module
+    from bench.sim.scene import scene_model
+
+    obj = shapes["box_4x6x14"]
+    first = TrialEnv(obj, SceneConfig(), TrialConfig()).model  # compiled, or already cached
+    alone = scene_model(obj, SceneConfig())
+
+    def no_spec(*args, **kwargs):
+        raise AssertionError("a spec was built for a cached model")
+
+    monkeypatch.setattr(scene_module, "scene_spec", no_spec)
+    monkeypatch.setattr(state_module, "scene_spec", no_spec)
+    again = TrialEnv(obj, SceneConfig(), TrialConfig()).model
+    assert (again.nbody, again.ngeom, again.nmeshvert) == (first.nbody, first.ngeom, first.nmeshvert)
+    assert scene_model(obj, SceneConfig()).nmeshvert == alone.nmeshvert
+
+
 def test_a_frame_whose_scene_fills_up_is_drawn_whole(shapes, monkeypatch):
     """The renderer's scene is sized to the model; one too small (here room for one geom)
     is made larger and the frame drawn again, so no geom is dropped from the image."""
