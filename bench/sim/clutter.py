@@ -26,10 +26,9 @@ that is one error line (`check_fits`).
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import hashlib
 import json
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 
 import mujoco

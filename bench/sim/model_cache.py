@@ -43,13 +43,16 @@ def compile_cached(spec: mujoco.MjSpec | Callable[[], mujoco.MjSpec], made_from:
     was built from (JSON-able), which with the code and MuJoCo's version is the key. `spec`
     may be a function that builds it, called only on a miss (building a trial's spec costs
     5-10 ms an object, as much as reading the model)."""
-    if not cache_enabled("model"):
+    def compiled() -> mujoco.MjModel:
         return (spec() if callable(spec) else spec).compile()
+
+    if not cache_enabled("model"):
+        return compiled()
     path = _entry_path(key := model_key(made_from))
     cached = load_entry(path, key, _from_mjb, "a MuJoCo model")
     if cached is not None:
         return cached
-    model = (spec() if callable(spec) else spec).compile()
+    model = compiled()
     buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
     mujoco.mj_saveModel(model, None, buf)
     write_entry(path, key, buf.tobytes())

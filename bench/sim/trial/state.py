@@ -51,7 +51,7 @@ class TrialState:
 
     def __init__(self, obj: SimObject, scene_cfg: SceneConfig, trial_cfg: TrialConfig,
                  alone_model: mujoco.MjModel | Callable[[], mujoco.MjModel] | None = None) -> None:
-        """`alone_model`: build_scene_model(obj, scene_cfg)'s model, or a function that gives it,
+        """`alone_model`: scene_model(obj, scene_cfg), or a function that gives it,
         when the caller has it (one compile less per object)."""
         self.obj, self.scene_cfg, self.cfg = obj, scene_cfg, trial_cfg
         self.robot: Robot = make_robot(trial_cfg.robot)
