@@ -133,9 +133,12 @@ DEPTH ?=
 # LARGE_EPOCHS: the shipped schedule's 50 by default; another count is its own run (the cosine decay spans it)
 LARGE_EPOCHS ?= 50
 LARGE = ddnet-$(BACKBONE)$(if $(WIDTH),-w$(WIDTH))$(if $(DEPTH),-$(DEPTH))$(if $(filter-out 50,$(LARGE_EPOCHS)),-e$(LARGE_EPOCHS))
+# SNAPSHOT_EVERY: an execution setting (a resume may change it). Each snapshot of the ResNet-18 at width 48 is 29 MB
+# in the repository and one selection candidate (880 trials), so a long run keeps fewer.
+SNAPSHOT_EVERY ?= 10
 train-ddnet-large: setup
 	$(BIN)/bench train ddnet --data $(DATA) --data $(HOUSEHOLD) --epochs $(LARGE_EPOCHS) --warmup-epochs 1 --decay cosine \
-	  --decay-epochs $(LARGE_EPOCHS) --snapshot-every 10 --threads 2 --model-opt backbone=$(BACKBONE) \
+	  --decay-epochs $(LARGE_EPOCHS) --snapshot-every $(SNAPSHOT_EVERY) --threads 2 --model-opt backbone=$(BACKBONE) \
 	  $(if $(WIDTH),--model-opt width=$(WIDTH)) $(if $(DEPTH),--depth $(DEPTH)) \
 	  --out results/train/$(LARGE) $(if $(RESUME),--resume)
 # The larger network measured: `bench select` on both sets' validation scenes (with both depths when it trained on
