@@ -247,6 +247,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--depth", default="perfect", choices=["perfect", "stereo", "both"],
                    help="the depth the validation runs give the policy: perfect (default), stereo (the data set's "
                         "stereo head), or both (each candidate's successes summed over the two)")
+    p.add_argument("--from-epoch", type=int, default=0, metavar="N",
+                   help="only the snapshots of epoch N or later are candidates (the final weights always are)")
     p.add_argument("--against-shipped", action="store_true",
                    help="also run the shipped weights on the same scenes and compare the chosen ones with them (paired)")
     p.add_argument("--install", action="store_true",

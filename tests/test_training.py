@@ -48,6 +48,14 @@ def test_snapshots_resumes_and_selection_by_simulated_success(shapes_data, tmp_p
     assert [r["at_epoch"] for r in record["resumes"]] == [1]  # every resume is in the record
     assert record["train"]["decay"] == "cosine" and record["train"]["warmup_epochs"] == 0.5
     assert sorted(p.name for p in (run / "snapshots").iterdir()) == ["epoch_001", "epoch_002"]
+    # A finished run whose checkpoint was dropped is not trained again from epoch 1 over its weights.
+    weights_before = (run / "weights" / "model.safetensors").read_bytes()
+    parked = tmp_path / "parked.pt"
+    (run / "checkpoint.pt").rename(parked)
+    assert main(train + ["--epochs", "3", "--resume"]) == 2
+    assert "finished run without its checkpoint" in capsys.readouterr().err
+    assert (run / "weights" / "model.safetensors").read_bytes() == weights_before
+    parked.rename(run / "checkpoint.pt")
 
     assert main(["select", "ddnet", str(run), "--data", str(shapes_data), "--min-scenes", "2", "--workers", "0"]) == 0
     doc = json.loads((run / "selection.json").read_text())
@@ -124,6 +132,38 @@ def test_selection_needs_snapshots(tmp_path, shapes_data):
 
     with pytest.raises(BenchError, match="snapshot-every"):
         select("ddnet", tmp_path, shapes_data, SelectConfig())
+
+
+def _fake_weights(folder: Path, content: bytes) -> Path:
+    folder.mkdir(parents=True)
+    (folder / "model.safetensors").write_bytes(content)
+    (folder / "config.json").write_text("{}")
+    return folder
+
+
+def test_candidates_from_an_epoch_on(tmp_path, capsys):
+    from bench.cli import main
+    from bench.engine.selection import candidates
+
+    run = tmp_path / "run"
+    for epoch in (10, 20, 30):
+        _fake_weights(run / "snapshots" / f"epoch_{epoch:03d}", f"epoch {epoch}".encode())
+    assert list(candidates(run)) == ["epoch_010", "epoch_020", "epoch_030"]
+    assert list(candidates(run, from_epoch=20)) == ["epoch_020", "epoch_030"]
+    assert list(candidates(run, from_epoch=30)) == ["epoch_030"]
+    with pytest.raises(BenchError, match="no snapshot of epoch 31 or later .the last is epoch_030"):
+        candidates(run, from_epoch=31)
+    # The final export, when it is no snapshot's copy, stays a candidate whatever the epoch; when it is the
+    # copy of a snapshot left out, it is a candidate of its own.
+    final = _fake_weights(run / "weights", b"epoch 35")
+    assert list(candidates(run, from_epoch=40)) == ["final"]
+    final.joinpath("model.safetensors").write_bytes(b"epoch 30")
+    assert list(candidates(run, from_epoch=20)) == ["epoch_020", "epoch_030"]
+    assert list(candidates(run, from_epoch=40)) == ["final"]
+    # From the command line: the error names the run and its last snapshot.
+    (run / "weights" / "model.safetensors").unlink()
+    assert main(["select", "ddnet", str(run), "--data", str(tmp_path), "--from-epoch", "50"]) == 2
+    assert "no snapshot of epoch 50 or later" in capsys.readouterr().err
 
 
 def _images(objects: dict[str, int]):

@@ -17,7 +17,8 @@ def main(args: argparse.Namespace) -> int:
 
     if args.policy not in TRAINERS:
         raise BenchError(f"no training task for '{args.policy}' (trainable: {', '.join(TRAINERS)})")
-    cfg = SelectConfig(split=args.split, min_scenes=args.min_scenes, robot=args.robot, seed=args.seed, depth=args.depth)
+    cfg = SelectConfig(split=args.split, min_scenes=args.min_scenes, robot=args.robot, seed=args.seed, depth=args.depth,
+                       from_epoch=args.from_epoch)
     data = [Path(d) for d in args.data]
     shipped = Path(import_factory(args.policy, resolve_policy(args.policy)[0]).shipped)
     against = shipped if (args.against_shipped or args.install) else None

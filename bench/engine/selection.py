@@ -41,6 +41,9 @@ class SelectConfig:
     robot: str = "ur5"
     seed: int = 0
     depth: str = "perfect"  # perfect, stereo, or both: the depth the validation runs give the policy
+    # Only the snapshots of this epoch or later are candidates (the final export always is): a long run's
+    # early snapshots, at the schedule's high rate, are not weights to ship, and each costs a candidate's scenes.
+    from_epoch: int = 0
 
     def __post_init__(self) -> None:
         if self.depth not in DEPTHS:
@@ -50,16 +53,21 @@ class SelectConfig:
         return ["perfect", "stereo"] if self.depth == "both" else [self.depth]
 
 
-def candidates(run: Path) -> dict[str, Path]:
-    """Epoch label -> weights folder: every snapshot, and the final export (`final`) unless it is
-    a snapshot's copy (the last epoch's snapshot and the final export are the same weights)."""
+def candidates(run: Path, from_epoch: int = 0) -> dict[str, Path]:
+    """Epoch label -> weights folder: every snapshot of epoch `from_epoch` or later, and the final
+    export (`final`) unless it is one of those snapshots' copy (the last epoch's snapshot and the
+    final export are the same weights)."""
     from bench.storage import has_weights
 
-    found = {p.name: p for p in sorted((run / SNAPSHOTS).glob("epoch_*")) if has_weights(p)}
+    every = {p.name: p for p in sorted((run / SNAPSHOTS).glob("epoch_*")) if has_weights(p)}
+    found = {label: p for label, p in every.items() if _epoch_of(label, run) >= from_epoch}
     final = run / "weights"
     if has_weights(final) and final_copy_of(run, found) is None:
         found["final"] = final
     if not found:
+        if every:
+            raise BenchError(f"{run}: no snapshot of epoch {from_epoch} or later (the last is {max(every)}) and no "
+                             "weights/: lower --from-epoch")
         raise BenchError(f"{run}: no snapshots ({SNAPSHOTS}/epoch_NNN) and no weights/: train with --snapshot-every N")
     return found
 
@@ -138,7 +146,7 @@ def select(policy: str, run: Path, data: Path | list[Path], cfg: SelectConfig, s
 
     run = Path(run)
     sets = [Path(d) for d in data] if isinstance(data, (list, tuple)) else [Path(data)]
-    found = candidates(run)
+    found = candidates(run, cfg.from_epoch)
     bases = [(d, depth, *validation_config(policy, d, cfg, depth)) for d in sets for depth in cfg.depths()]
     results = {label: _run_candidate(label, weights, run, bases, len(sets) > 1, show_progress, execution)
                for label, weights in found.items()}
@@ -151,6 +159,7 @@ def select(policy: str, run: Path, data: Path | list[Path], cfg: SelectConfig, s
            "validation_objects": sum(n for _, depth, _, n in bases if depth == cfg.depths()[0]),
            "robot": cfg.robot, "seed": cfg.seed,
            **({} if cfg.depth == "perfect" else {"depth": cfg.depth}),
+           **({"from_epoch": cfg.from_epoch} if cfg.from_epoch else {}),
            "candidates": results, "chosen": chosen, "chosen_epoch": _epoch_of(chosen, run)}
     final = "final" if "final" in results else final_copy_of(run, found)
     if final is not None and final != "final":

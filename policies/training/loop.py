@@ -35,7 +35,7 @@ from tqdm import tqdm
 
 from bench.errors import BenchError
 from bench.provenance import git_commit, package_versions
-from bench.storage import exists_parted, read_parted, write_parted
+from bench.storage import exists_parted, has_weights, read_parted, write_parted
 from policies.training.data import TrainingImage, load_images, read_splits
 from policies.training.weights import save_weights
 
@@ -207,6 +207,11 @@ def train(task: TrainTask, data: Path | list[Path], out: Path, cfg: TrainConfig,
     ckpt_path = out / CHECKPOINT
     if exists_parted(ckpt_path) and not resume:
         raise BenchError(f"{out}: holds a checkpoint already; pass --resume to continue it or use a new --out")
+    if resume and not exists_parted(ckpt_path) and has_weights(out / "weights"):
+        # A finished run whose checkpoint was dropped (its snapshots and weights kept): resuming would train
+        # again from epoch 1 over the finished weights.
+        raise BenchError(f"{out}: a finished run without its checkpoint ({CHECKPOINT}); nothing to resume: "
+                         "use a new --out to train again")
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     device = pick_device(cfg.device)
