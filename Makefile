@@ -142,8 +142,9 @@ train-ddnet-large: setup
 	  $(if $(WIDTH),--model-opt width=$(WIDTH)) $(if $(DEPTH),--depth $(DEPTH)) \
 	  --out results/train/$(LARGE) $(if $(RESUME),--resume)
 # The larger network measured: `bench select` on both sets' validation scenes (with both depths when it trained on
-# mixed depth; FROM_EPOCH=N: only the snapshots of epoch N or later) against the shipped weights, paired; its validation runs and the shipped ones kept beside the
-# weights; then YCB (UR5 with perfect and stereo depth, floating) and the test split, as the shipped baselines.
+# mixed depth; FROM_EPOCH=N: only the snapshots of epoch N or later) against the shipped weights, paired; its
+# validation runs and the shipped ones kept beside the weights; then YCB (UR5 with perfect and stereo depth,
+# floating) and the test split, as the shipped baselines.
 CAPACITY = $(B)/ddnet-large
 ddnet-large-results: setup
 	$(BIN)/bench select ddnet results/train/$(LARGE) --data $(DATA) --data $(HOUSEHOLD) $(if $(DEPTH),--depth both) \
