@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from dataclasses import replace
 from pathlib import Path
 
@@ -235,6 +236,12 @@ def test_the_learning_curve_study_trains_each_point_and_resumes(shapes_data, tmp
     assert "val_loss" in doc["by_iterations"][-1] and all("val_loss" in p for p in doc["by_size"])
     assert main(args) == 0  # again: everything resumes, the same curve
     assert json.loads((tmp_path / "curve" / "curve.json").read_text()) == doc
+    # On another machine with only the committed curve.json: no point is trained or run again.
+    for folder in ("size_2", "size_4", "iterations"):
+        shutil.rmtree(tmp_path / "curve" / folder)
+    assert main(args) == 0
+    assert json.loads((tmp_path / "curve" / "curve.json").read_text()) == doc
+    assert not (tmp_path / "curve" / "size_2").exists() and not (tmp_path / "curve" / "iterations").exists()
     assert "validation success" in (tmp_path / "curve" / "curve.md").read_text()
 
 

@@ -9,8 +9,9 @@ the same number of optimiser steps (epochs = iterations / steps per epoch, round
 points: one training on every training image with a snapshot at each point's epoch. Every
 point's weights run as the policy on the first data set's validation objects (bench.engine.
 selection: UR5, the same scenes for every point, `--min-scenes`). Trainings and runs resume, so the
-study can be stopped and started again (across sessions); `curve.json` and `curve.md` are
-rewritten from what has finished each time. Which limit binds is read from the two curves:
+study can be stopped and started again; `curve.json` and `curve.md` are rewritten from what has
+finished each time, and a point already in `curve.json` (the same study) is neither trained nor run
+again, so committing `curve.json` carries the study to another machine without its weights. Which limit binds is read from the two curves:
 a curve still rising at its last point is the limit.
 """
 
@@ -60,14 +61,18 @@ def study(policy: str, data: list[Path], out: Path, sizes: list[int], iterations
                                                           "validation_objects": n_val, "poses": base.poses,
                                                           "robot": base.robot},
                  "model_options": model_opts, "by_size": [], "by_iterations": []}
+    done = _finished_points(out, doc)
     for size in sizes:
+        if ("size", size) in done:  # trained and scored in an earlier session: its weights need not be here
+            doc["by_size"].append(done[("size", size)])
+            continue
         folder = out / f"size_{size}"
         record = _train(policy, data, folder, epochs=_epochs_for(data, size, iterations, batch_size),
                         batch_size=batch_size, max_images=size, snapshot_every=0, threads=threads, device=device,
                         model_opts=model_opts, show_progress=show_progress)
         steps = record["epochs"] * max(1, record["split"]["train_images"] // batch_size)
         summary = run_on_validation(base, folder / "weights", folder / "validation", show_progress, execution)
-        doc["by_size"].append(_point(summary, train_images=record["split"]["train_images"],
+        doc["by_size"].append(_point(summary, size=size, train_images=record["split"]["train_images"],
                                      train_objects=record["split"]["train_objects"], epochs=record["epochs"],
                                      iterations=steps, **_losses(record["history"], record["epochs"])))
         _write(out, doc)
@@ -76,20 +81,45 @@ def study(policy: str, data: list[Path], out: Path, sizes: list[int], iterations
         n_images = _count_train_images(data)
         steps_per_epoch = max(1, n_images // batch_size)
         epochs = sorted({max(1, round(it / steps_per_epoch)) for it in iteration_points})
-        every = math.gcd(*epochs)
-        record = _train(policy, data, folder, epochs=epochs[-1], batch_size=batch_size, max_images=0,
-                        snapshot_every=every, threads=threads, device=device, model_opts=model_opts,
-                        show_progress=show_progress)
-        n_images = record["split"]["train_images"]
-        steps_per_epoch = max(1, n_images // batch_size)  # what the training did (the split's count chose the epochs)
-        for e in epochs:
-            weights = folder / "snapshots" / f"epoch_{e:03d}"
-            summary = run_on_validation(base, weights, folder / "validation" / f"epoch_{e:03d}", show_progress, execution)
-            doc["by_iterations"].append(_point(summary, epochs=e, iterations=e * steps_per_epoch, train_images=n_images,
-                                               **_losses(record["history"], e)))
-            _write(out, doc)
+        if all(("epochs", e) in done for e in epochs):
+            doc["by_iterations"] = [done[("epochs", e)] for e in epochs]
+        else:
+            every = math.gcd(*epochs)
+            record = _train(policy, data, folder, epochs=epochs[-1], batch_size=batch_size, max_images=0,
+                            snapshot_every=every, threads=threads, device=device, model_opts=model_opts,
+                            show_progress=show_progress)
+            n_images = record["split"]["train_images"]
+            steps_per_epoch = max(1, n_images // batch_size)  # what the training did (the split's count chose the epochs)
+            for e in epochs:
+                if ("epochs", e) in done:
+                    doc["by_iterations"].append(done[("epochs", e)])
+                    continue
+                weights = folder / "snapshots" / f"epoch_{e:03d}"
+                summary = run_on_validation(base, weights, folder / "validation" / f"epoch_{e:03d}", show_progress,
+                                            execution)
+                doc["by_iterations"].append(_point(summary, epochs=e, iterations=e * steps_per_epoch,
+                                                   train_images=n_images, **_losses(record["history"], e)))
+                _write(out, doc)
     _write(out, doc)
     return doc
+
+
+def _finished_points(out: Path, doc: dict) -> dict[tuple[str, int], dict]:
+    """The points of an earlier `curve.json` in `out` made with the same study (policy, data, steps,
+    batch, validation scenes, model options), by ("size", requested size) and ("epochs", epoch).
+    The committed curve.json is what carries a long study across sessions: its trainings' weights and
+    checkpoints are too large to commit, and a finished point needs neither again."""
+    path = out / CURVE_FILE
+    if not path.exists():
+        return {}
+    try:
+        before = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise BenchError(f"{path}: not readable JSON ({exc}); remove it to start the study again") from None
+    if any(before.get(k) != v for k, v in doc.items() if k not in ("by_size", "by_iterations")):
+        return {}  # another study in the same folder: every point is made again
+    points = {("size", p["size"]): p for p in before.get("by_size", []) if "size" in p}
+    return points | {("epochs", p["epochs"]): p for p in before.get("by_iterations", [])}
 
 
 def _losses(history: list[dict], epoch: int) -> dict:
