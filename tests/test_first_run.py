@@ -107,7 +107,7 @@ def test_a_damaged_cache_is_rebuilt_and_gives_the_same_trials(first_run, meshes,
     out, cache = first_run
     kinds = {p.relative_to(cache).parts[0] for p in cache.rglob("*") if p.is_file() and not p.name.endswith(".lock")}
     built = {"native"} if shutil.which("cc") or shutil.which("gcc") else set()  # the compiled trial loop
-    assert kinds == {"alone", "coacd", "meshes", "models", "prepared", "scenes"} | built  # every kind of entry is damaged below
+    assert kinds == {"alone", "coacd", "meshes", "models", "prepared", "scenes", "views"} | built  # every kind of entry is damaged below
     models = sorted(cache.rglob("*.mjb"))
     foreign = models[1].read_bytes()
     damaged = _damage(cache)

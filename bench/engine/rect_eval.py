@@ -152,7 +152,7 @@ class _Simulator:
         sim = self._sims[obj_key]
         env = sim.env(jaw)
         env.reset(sim.scene(rec["scene_seed"]))
-        result = env.execute([rect], env.observe(self.stereo))
+        result = env.execute([rect], env.observe(self.stereo, cached=True))
         return result.success, result.reason
 
 

@@ -87,7 +87,8 @@ class ClutterTrialEnv(TrialEnv):
         self.z_start = [float(self.data.xipos[b][2]) for b in self.object_bodies]
         self.focus(scene.remaining())
 
-    def observe(self, stereo=None) -> Observation:
+    def observe(self, stereo=None, cached: bool = False) -> Observation:
+        # `cached` is not taken up: a pile's views follow each other within one run, drawn once each
         scene = self.scene
         obs = observe(self.model, self.data, self.scene_cfg, hidden_geoms=self.grip.robot_geoms,
                       meta={"object_ids": scene.ids, "present": list(scene.present), "seed": scene.seed},

@@ -18,13 +18,14 @@ from bench.objects.asset import SimObject
 from bench.policy import Observation
 from bench.provenance import object_hash
 from bench.sim.alone_cache import cached_alone_pose
-from bench.sim.model_cache import compile_cached
+from bench.sim.model_cache import compile_cached, model_key
 from bench.sim.observation import observe, place_object
 from bench.sim.robot import make_robot
 from bench.sim.robot.base import Robot
 from bench.sim.robot.gripper import LOCK_SLACK, RATCHET_BACKLASH, FingerDrive, GripperHandles
 from bench.sim.scene_cache import scene_key
 from bench.sim.stereo import StereoHead, stereo_depth
+from bench.sim.view_cache import cached_view, view_key
 from bench.sim.scene import (
     OBJECT_BODY,
     REST_LOOKS,
@@ -55,6 +56,7 @@ class TrialState:
         when the caller has it (one compile less per object)."""
         self.obj, self.scene_cfg, self.cfg = obj, scene_cfg, trial_cfg
         self.robot: Robot = make_robot(trial_cfg.robot)
+        self._model_key = model_key(self._model_inputs())  # also keys its views (bench.sim.view_cache)
         self.model = compile_cached(self._trial_spec, self._model_inputs())  # the spec is built on a miss only
         self.data = mujoco.MjData(self.model)
         self._sensordata = self.data.sensordata  # a view of data's own buffer, fetched once
@@ -189,14 +191,21 @@ class TrialState:
         self._max_pen = 0.0
         self._peak_contact = 0.0
 
-    def observe(self, stereo: StereoHead | None = None) -> Observation:
+    def observe(self, stereo: StereoHead | None = None, cached: bool = False) -> Observation:
         """The fixed camera's view; `stereo` (--depth stereo): its depth as that head measures it
-        (bench.sim.stereo), RGB and mask unchanged."""
+        (bench.sim.stereo), RGB and mask unchanged. `cached`: read from, or kept in, the view
+        cache (bench.sim.view_cache), for callers that draw the same state again in later runs."""
         # The parked robot is out of the default camera's view; a wider camera (--camera jacquard)
         # would catch its base at the image's edge, so it is never drawn: the view is the scene's.
-        obs = observe(self.model, self.data, self.scene_cfg, hidden_geoms=self.grip.robot_geoms,
-                      meta={"object_id": self.obj.spec.id, "seed": self.scene.seed if self.scene else None})
-        return self.with_geometry(self.with_stereo(obs, stereo))
+        def draw() -> Observation:
+            obs = observe(self.model, self.data, self.scene_cfg, hidden_geoms=self.grip.robot_geoms,
+                          meta={"object_id": self.obj.spec.id, "seed": self.scene.seed if self.scene else None})
+            return self.with_stereo(obs, stereo)
+
+        if not cached:
+            return self.with_geometry(draw())
+        key = view_key(self._model_key, self.data, self.scene.seed if self.scene else None, stereo)
+        return self.with_geometry(cached_view(key, draw))
 
     def with_stereo(self, obs: Observation, stereo: StereoHead | None) -> Observation:
         """`obs` with its depth as `stereo` measures this scene (None: unchanged)."""
