@@ -103,3 +103,13 @@ def test_the_inputs_rows_pair_each_input_with_the_shipped_rgd_weights(tmp_path: 
     assert "| 3/4 = 75.0% (30.1-95.4) | 2:0, p = 0.5 | 6/10 = 60.0%" in depth
     assert "| -20.0 pts, p = 0.5 (0:2) |" in depth and depth.endswith("| +30.0 pts, p = 0.25 (3:0) | - |")
     assert gd == "| `gd` | grey level and height | - | - | - | - | - | - | - |"  # not measured: dashes
+
+
+def test_the_readme_perf_summary_keeps_the_rows_with_a_target(tmp_path):
+    (tmp_path / "perf").mkdir()
+    (tmp_path / "perf" / "perf.md").write_text(
+        "| measure | figure | target |\n|---|---|---|\n| physics limit | 258 trials/min | |\n"
+        "| `bench run` | 217 trials/min = **84%** | >= 85% |\n| the same, 2 workers | 1.80x | >= 1.8x |\n")
+    rows = TABLES["perf-targets"](tmp_path).splitlines()
+    assert rows[:2] == ["| measure | figure | target |", "|---|---|---|"]
+    assert [r.split(" | ")[0] for r in rows[2:]] == ["| `bench run`", "| the same, 2 workers"]

@@ -132,6 +132,18 @@ def perf_table(root: Path) -> str:
     return path.read_text() if path.is_file() else "(no perf/perf.md yet: run `make perf`)\n"
 
 
+def perf_targets_table(root: Path) -> str:
+    """The rows of `make perf`'s table that have a target (the README's summary; the whole table is in
+    docs/performance.md)."""
+    path = root / "perf" / "perf.md"
+    if not path.is_file():
+        return "(no perf/perf.md yet: run `make perf`)\n"
+    lines = path.read_text().splitlines()
+    head, rows = lines[:2], lines[2:]
+    targeted = [r for r in rows if r.rstrip().rstrip("|").rsplit("|", 1)[-1].strip()]
+    return "\n".join(head + targeted) + "\n"
+
+
 def _written_table(root: Path, rel: str, make: str) -> str:
     """A table that a measuring command wrote as Markdown under root, or what to run when it has not."""
     path = root / rel
@@ -417,7 +429,7 @@ def depth_table(root: Path) -> str:
 TABLES = {"graded-grid": graded_grid_table, "graded-grid-curve": graded_curve_table, "ddnet-capacity": capacity_table, "depth": depth_table, "depth-retrained": depth_tables.retrained_table,
           "ddnet-capacity-success": capacity_tables.capacity_success_table, "ddnet-goal": capacity_tables.goal_table,
           "ddnet-inputs": inputs_tables.inputs_table,
-          "stereo-planes": depth_tables.planes_table, "stereo-invalid": depth_tables.invalid_table, "clutter": clutter_table, "clutter-physics": clutter_physics_table, "comparison": comparison_table, "failures": failure_table, "ablation": ablation_table, "pairs": pairs_table, "perf": perf_table,
+          "stereo-planes": depth_tables.planes_table, "stereo-invalid": depth_tables.invalid_table, "clutter": clutter_table, "clutter-physics": clutter_physics_table, "comparison": comparison_table, "failures": failure_table, "ablation": ablation_table, "pairs": pairs_table, "perf": perf_table, "perf-targets": perf_targets_table,
           "closed-loop": closed_loop_table, "judge-cases": judge_cases_table,
           "sensitivity": sensitivity_table, "perf-before": perf_before_table, "byo": byo_table,
           "byo-rect": byo_rect_table, "final-size-curve": final_size_curve_table,
