@@ -200,11 +200,13 @@ curve-ddnet: setup
 	$(BIN)/python -m bench.measure.learning_curve ddnet --data $(DATA) --out results/curves/ddnet \
 	  --sizes 72,144,287,574 --iterations 1000 --iteration-points 500,1000,2000,4000 --threads 1
 
-# The same curve for a larger network (make train-ddnet-large's BACKBONE and WIDTH), on both cores: about 2.5 h for
-# ResNet-18 at width 48; resumes, so it can span sessions.
+# The same curve for a larger network (make train-ddnet-large's BACKBONE and WIDTH), on both cores: about 4.5 h for
+# ResNet-18 at width 48 (1.9 s a step: 4 x 1000 steps by size, then 4000 on every image, and 8 validation runs).
+# The largest size first, so that a study cut off has the point that says whether data still binds; each
+# finished point is kept in curve.json (commit it), so the study resumes point by point across sessions.
 curve-ddnet-large: setup
 	$(BIN)/python -m bench.measure.learning_curve ddnet --data $(DATA) --out results/curves/ddnet-$(BACKBONE)$(if $(WIDTH),-w$(WIDTH)) \
-	  --sizes 72,144,287,574 --iterations 1000 --iteration-points 500,1000,2000,4000 --threads 2 \
+	  --sizes 574,287,144,72 --iterations 1000 --iteration-points 500,1000,2000,4000 --threads 2 \
 	  --model-opt backbone=$(BACKBONE) $(if $(WIDTH),--model-opt width=$(WIDTH))
 
 # The transfer study (README, "Transfer to Jacquard's images"): both training sets re-rendered through the

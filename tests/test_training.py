@@ -220,11 +220,12 @@ def test_training_on_two_data_sets_uses_both(shapes_data, tmp_path):
 def test_the_learning_curve_study_trains_each_point_and_resumes(shapes_data, tmp_path):
     from bench.measure.learning_curve import main
 
-    args = ["ddnet", "--data", str(shapes_data), "--out", str(tmp_path / "curve"), "--sizes", "2,4",
+    args = ["ddnet", "--data", str(shapes_data), "--out", str(tmp_path / "curve"), "--sizes", "4,2",
             "--iterations", "2", "--iteration-points", "2,4", "--batch-size", "2", "--min-scenes", "2",
             "--threads", "1", "--model-opt", "input_size=64", "--model-opt", "channels=16", "--model-opt", "depth=2"]
     assert main(args) == 0
     doc = json.loads((tmp_path / "curve" / "curve.json").read_text())
+    # Sizes asked for largest first (as make curve-ddnet-large does) come out in ascending order.
     sizes = [p["train_images"] for p in doc["by_size"]]
     assert len(sizes) == 2 and sizes[0] < sizes[1]
     assert [p["iterations"] for p in doc["by_iterations"]] == sorted(p["iterations"] for p in doc["by_iterations"])

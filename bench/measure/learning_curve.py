@@ -144,6 +144,9 @@ def _epochs_for(data: list[Path], size: int, iterations: int, batch_size: int) -
 
 
 def _write(out: Path, doc: dict) -> None:
+    # Points in ascending order whatever order they were made in (a study may run its largest size first).
+    doc["by_size"].sort(key=lambda p: p["size"])
+    doc["by_iterations"].sort(key=lambda p: p["epochs"])
     (out / CURVE_FILE).write_text(json.dumps(doc, indent=2) + "\n")
     (out / "curve.md").write_text(curve_table(doc))
 
