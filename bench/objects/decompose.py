@@ -47,6 +47,10 @@ class DecompConfig:
     mcts_iterations: int = 60
     mcts_max_depth: int = 2
     mcts_nodes: int = 15
+    # Inert as set: CoACD caps a hull's vertices only when its `decimate` option is on, and it is
+    # off here, so hulls keep every vertex (397 of the 78 YCB objects' 696 hulls have more than
+    # 128; the largest, 16,931). The value stays because it is part of every cache key and of the
+    # shipped decompositions' keys; turning the cap on changes collision shapes, so every baseline.
     max_ch_vertex: int = 128
     seed: int = 0
     timeout_s: float = 300.0
