@@ -16,7 +16,9 @@ Writes OUT/perf.json and OUT/perf.md (the README quotes the table). Measured:
 - labelling: `bench dataset` candidates per minute with 1 worker (`make data`'s settings,
   caches filled as above), against the same labelling trials' physics alone;
 - memory: each worker's resident memory over a long run (timings.jsonl records it per
-  trial): the peak against the level after its first 5% of trials;
+  trial): the peak against the level after its first 5% of trials; the same work repeated
+  (`--only memory-repeated`); and the largest object's footprint, RSS before, while and after
+  it is open (`--only memory-footprint`): a rise that falls back is not growth;
 - planning: the median latency of every shipped policy on one thread (as in a worker);
 - graded: `bench run --repeats 3` against the one-shot run on the same scenes, 1 worker:
   trials per minute, and one repeat's cost as a share of a whole trial (`--only graded`
@@ -385,7 +387,8 @@ def memory_growth(trials: int, workers: int) -> dict:
     return {"trials": len(rows), "workers": len(per_worker), "wall_s": round(wall, 1), "per_worker": per_worker,
             "max_growth": max(w["growth"] for w in per_worker),
             "same_39_objects_3_passes_rss_mb": object_churn(39, 3),
-            "repeated": repeated_growth(passes=math.ceil(trials / (5 * len(resolve_set("ycb")))))}
+            "repeated": repeated_growth(passes=math.ceil(trials / (5 * len(resolve_set("ycb"))))),
+            "footprint": largest_object_footprint()}
 
 
 def _repeated_trials(object_ids: list[str], poses: int, passes: int, out: str) -> list[float]:
@@ -410,6 +413,46 @@ def _repeated_trials(object_ids: list[str], poses: int, passes: int, out: str) -
                     raise RuntimeError(f"{oid} pose {k}: {outcome.detail}")
         rss.append(resident_mb())
     return rss
+
+
+# The YCB object with the largest collision hull (16,931 vertices: CoACD keeps a sphere's every vertex,
+# bench.objects.decompose), met between four of the set's first objects, as a worker meets objects.
+LARGEST_OBJECT = "057_racquetball"
+AROUND_LARGEST = ("003_cracker_box", "004_sugar_box", LARGEST_OBJECT, "005_tomato_soup_can", "006_mustard_bottle")
+
+
+def _rss_after_each_object(object_ids: tuple[str, ...], poses: int, out: str) -> list[float]:
+    """In a fresh process, through a worker's core: `poses` trials of each object in turn; RSS after each."""
+    from bench.engine.benchmark import TrialJob, resident_mb
+    from bench.execution import Task
+    from bench.execution.backends import WorkerCore
+
+    specs = {s.id: s for s in resolve_set("ycb")}
+    cfg = RunConfig(policy="centroid", objects="ycb", poses=poses, robot="floating")
+    core = WorkerCore(TrialJob(cfg, Path(out), save_observations=False), own_process=True)
+    rss = []
+    for oid in object_ids:
+        task = Task(oid, specs[oid], tuple(range(poses)))
+        for k in task.units:
+            outcome = core.run(task, k)
+            if outcome.kind != "ok":
+                raise RuntimeError(f"{oid} pose {k}: {outcome.detail}")
+        rss.append(resident_mb())
+    return rss
+
+
+def largest_object_footprint(poses: int = 2) -> dict:
+    """What the memory row's rise above a worker's first level is: the resident memory after the
+    objects before the largest one, after it, and after the ones that follow. Memory that falls
+    back once the object is let go is its footprint while open, not growth."""
+    import multiprocessing as mp
+
+    with TemporaryDirectory() as tmp, mp.get_context("spawn").Pool(1) as pool:
+        rss = pool.apply(_rss_after_each_object, (AROUND_LARGEST, poses, tmp))
+    at = AROUND_LARGEST.index(LARGEST_OBJECT)
+    return {"objects": list(AROUND_LARGEST), "poses": poses, "rss_mb_after_each": [round(m, 1) for m in rss],
+            "largest": LARGEST_OBJECT, "rise_mb": round(rss[at] - rss[at - 1], 1),
+            "after_next_mb": round(rss[at + 1] - rss[at - 1], 1)}
 
 
 def repeated_growth(passes: int, poses: int = 5, workers: int = 2) -> dict:
@@ -507,6 +550,13 @@ def markdown(doc: dict) -> str:
              f"{max(w['largest_growth_within_an_object_mb'] for w in mem['per_worker']):.1f} MB | |"),
              "| one process meeting the same 39 objects 3 times (built, compiled, settled, rendered): RSS after each "
              "pass | " + " / ".join(f"{m:.0f}" for m in mem["same_39_objects_3_passes_rss_mb"]) + " MB | |"]
+    fp = mem.get("footprint")
+    if fp:
+        rows.append(f"| the same: RSS of one worker's core after each of {', '.join(fp['objects'])} ({fp['poses']} trials "
+                    f"each): the largest collision hull open, then let go | "
+                    + " / ".join(f"{m:.0f}" for m in fp["rss_mb_after_each"])
+                    + f" MB: {fp['rise_mb']:+.0f} MB while {fp['largest']} is open, {fp['after_next_mb']:+.0f} MB "
+                      "after the next | |")
     rep = mem.get("repeated")
     if rep:
         rows.append(f"| the same {rep['trials']:,} trials as {rep['passes']} passes over the 78 objects x 5 poses, "
@@ -547,9 +597,10 @@ def main() -> None:
     parser.add_argument("--plan-observations", type=int, default=30)
     parser.add_argument("--out", default="results/baselines/perf")
     parser.add_argument("--clutter-scenes", type=int, default=10)
-    parser.add_argument("--only", choices=["benchmark", "short", "memory", "memory-repeated", "graded", "clutter", "stereo"],
+    parser.add_argument("--only", choices=["benchmark", "short", "memory", "memory-repeated", "memory-footprint", "graded",
+                                           "clutter", "stereo"],
                         default=None, help="re-measure one part, keeping the others in OUT/perf.json "
-                                           "(memory-repeated: only the memory part's repeated passes)")
+                                           "(memory-repeated, memory-footprint: only that part of the memory rows)")
     args = parser.parse_args()
     out = Path(args.out)
     if args.only:
@@ -566,13 +617,15 @@ def main() -> None:
             n_objects = len(resolve_set("ycb"))
             doc["memory"]["repeated"] = {**repeated_growth(passes=math.ceil(args.memory_trials / (5 * n_objects))),
                                          "git_commit": git_commit()}
+        elif args.only == "memory-footprint":
+            doc["memory"]["footprint"] = {**largest_object_footprint(), "git_commit": git_commit()}
         elif args.only == "clutter":
             doc["clutter"] = clutter_rates(args.clutter_scenes)
         elif args.only == "stereo":
             doc["stereo"] = stereo_rates(args.limit or 20, 2 if not args.limit else args.poses)
         else:
             doc["graded"] = graded_rates(args.limit, args.poses)
-        if args.only not in ("benchmark", "short", "memory-repeated"):
+        if args.only not in ("benchmark", "short", "memory-repeated", "memory-footprint"):
             doc[args.only]["git_commit"] = git_commit()
         (out / "perf.json").write_text(json.dumps(doc, indent=1) + "\n")
         (out / "perf.md").write_text(markdown(doc))
