@@ -443,16 +443,30 @@ def _rss_after_each_object(object_ids: tuple[str, ...], poses: int, out: str) ->
 
 def largest_object_footprint(poses: int = 2) -> dict:
     """What the memory row's rise above a worker's first level is: the resident memory after the
-    objects before the largest one, after it, and after the ones that follow. Memory that falls
-    back once the object is let go is its footprint while open, not growth."""
+    objects before the largest one, after it, and after the ones that follow, each in a fresh
+    process. Once with every view drawn (GRASPBENCH_VIEW_CACHE=off: a GL context, each object's
+    meshes uploaded to it, as on a first run), once with every view read from the cache (filled by
+    a run between the two). Memory that falls back once the object is let go is its footprint
+    while open, not growth."""
     import multiprocessing as mp
 
-    with TemporaryDirectory() as tmp, mp.get_context("spawn").Pool(1) as pool:
-        rss = pool.apply(_rss_after_each_object, (AROUND_LARGEST, poses, tmp))
     at = AROUND_LARGEST.index(LARGEST_OBJECT)
-    return {"objects": list(AROUND_LARGEST), "poses": poses, "rss_mb_after_each": [round(m, 1) for m in rss],
-            "largest": LARGEST_OBJECT, "rise_mb": round(rss[at] - rss[at - 1], 1),
-            "after_next_mb": round(rss[at + 1] - rss[at - 1], 1)}
+    doc = {"objects": list(AROUND_LARGEST), "poses": poses, "largest": LARGEST_OBJECT}
+    before = os.environ.get("GRASPBENCH_VIEW_CACHE")
+    try:
+        for name, setting in (("drawn", "off"), ("fill", "on"), ("cached", "on")):
+            os.environ["GRASPBENCH_VIEW_CACHE"] = setting  # read by the spawned process
+            with TemporaryDirectory() as tmp, mp.get_context("spawn").Pool(1) as pool:
+                rss = pool.apply(_rss_after_each_object, (AROUND_LARGEST, poses, tmp))
+            if name != "fill":
+                doc[name] = {"rss_mb_after_each": [round(m, 1) for m in rss], "rise_mb": round(rss[at] - rss[at - 1], 1),
+                             "after_next_mb": round(rss[at + 1] - rss[at - 1], 1)}
+    finally:
+        if before is None:
+            os.environ.pop("GRASPBENCH_VIEW_CACHE", None)
+        else:
+            os.environ["GRASPBENCH_VIEW_CACHE"] = before
+    return doc
 
 
 def repeated_growth(passes: int, poses: int = 5, workers: int = 2) -> dict:
@@ -552,11 +566,12 @@ def markdown(doc: dict) -> str:
              "pass | " + " / ".join(f"{m:.0f}" for m in mem["same_39_objects_3_passes_rss_mb"]) + " MB | |"]
     fp = mem.get("footprint")
     if fp:
-        rows.append(f"| the same: RSS of one worker's core after each of {', '.join(fp['objects'])} ({fp['poses']} trials "
-                    f"each): the largest collision hull open, then let go | "
-                    + " / ".join(f"{m:.0f}" for m in fp["rss_mb_after_each"])
-                    + f" MB: {fp['rise_mb']:+.0f} MB while {fp['largest']} is open, {fp['after_next_mb']:+.0f} MB "
-                      "after the next | |")
+        for name, how in (("drawn", "every view drawn"), ("cached", "every view read from the cache")):
+            r = fp[name]
+            rows.append(f"| the same: RSS of a fresh worker core after each of {', '.join(fp['objects'])} ({fp['poses']} "
+                        f"trials each), {how} | " + " / ".join(f"{m:.0f}" for m in r["rss_mb_after_each"])
+                        + f" MB: {r['rise_mb']:+.0f} MB while {fp['largest']} (the largest collision hull) is open, "
+                          f"{r['after_next_mb']:+.0f} MB after the next | |")
     rep = mem.get("repeated")
     if rep:
         rows.append(f"| the same {rep['trials']:,} trials as {rep['passes']} passes over the 78 objects x 5 poses, "
