@@ -113,3 +113,12 @@ def test_the_readme_perf_summary_keeps_the_rows_with_a_target(tmp_path):
     rows = TABLES["perf-targets"](tmp_path).splitlines()
     assert rows[:2] == ["| measure | figure | target |", "|---|---|---|"]
     assert [r.split(" | ")[0] for r in rows[2:]] == ["| `bench run`", "| the same, 2 workers"]
+
+
+def test_the_large_curve_table_is_the_study_s_own_curve_md(tmp_path: Path) -> None:
+    """The study writes results/curves/NAME/curve.md beside results/baselines: the table is that file."""
+    assert "make curve-ddnet-large" in TABLES["ddnet-large-curve"](tmp_path / "baselines")
+    written = tmp_path / "curves" / "ddnet-resnet18-w48" / "curve.md"
+    written.parent.mkdir(parents=True)
+    written.write_text("| training images (objects) | validation success |\n|---|---|\n| 574 (287) | 157/224 |\n")
+    assert TABLES["ddnet-large-curve"](tmp_path / "baselines") == written.read_text()

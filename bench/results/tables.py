@@ -155,6 +155,13 @@ def capacity_table(root: Path) -> str:
     return _written_table(root, "ddnet-capacity/capacity.md", "make perf-ddnet-capacity")
 
 
+def large_curve_table(root: Path) -> str:
+    """The ResNet-18 (width 48) DD-Net's learning curve: bench.measure.learning_curve wrote it beside the
+    baselines, in results/curves/ddnet-resnet18-w48/curve.md (root is results/baselines)."""
+    return _written_table(root.parent / "curves", "ddnet-resnet18-w48/curve.md",
+                          "make curve-ddnet-large BACKBONE=resnet18 WIDTH=48")
+
+
 def graded_grid_table(root: Path) -> str:
     """Every shipped policy on graded-eval, per difficulty bin and per cell (bench.measure.graded_grid wrote
     root/graded-grid/grid.md)."""
@@ -432,7 +439,7 @@ TABLES = {"graded-grid": graded_grid_table, "graded-grid-curve": graded_curve_ta
           "stereo-planes": depth_tables.planes_table, "stereo-invalid": depth_tables.invalid_table, "clutter": clutter_table, "clutter-physics": clutter_physics_table, "comparison": comparison_table, "failures": failure_table, "ablation": ablation_table, "pairs": pairs_table, "perf": perf_table, "perf-targets": perf_targets_table,
           "closed-loop": closed_loop_table, "judge-cases": judge_cases_table,
           "sensitivity": sensitivity_table, "perf-before": perf_before_table, "byo": byo_table,
-          "byo-rect": byo_rect_table, "final-size-curve": final_size_curve_table,
+          "byo-rect": byo_rect_table, "final-size-curve": final_size_curve_table, "ddnet-large-curve": large_curve_table,
           "transfer": transfer_table}
 
 
