@@ -56,8 +56,9 @@ class TrialState:
         when the caller has it (one compile less per object)."""
         self.obj, self.scene_cfg, self.cfg = obj, scene_cfg, trial_cfg
         self.robot: Robot = make_robot(trial_cfg.robot)
-        self._model_key = model_key(self._model_inputs())  # also keys its views (bench.sim.view_cache)
-        self.model = compile_cached(self._trial_spec, self._model_inputs())  # the spec is built on a miss only
+        inputs = self._model_inputs()  # the object's hash among them: made once
+        self._model_key = model_key(inputs)  # also keys its views (bench.sim.view_cache)
+        self.model = compile_cached(self._trial_spec, inputs)  # the spec is built on a miss only
         self.data = mujoco.MjData(self.model)
         self._sensordata = self.data.sensordata  # a view of data's own buffer, fetched once
         self.robot.bind(self.model)
