@@ -391,26 +391,39 @@ def memory_growth(trials: int, workers: int) -> dict:
             "footprint": largest_object_footprint()}
 
 
-def _repeated_trials(object_ids: list[str], poses: int, passes: int, out: str) -> list[float]:
-    """In a fresh process, through a worker's own core (bench.execution.backends.WorkerCore:
-    its allocator settings, its release between objects): `passes` times over, every object of
-    `object_ids` with the same `poses` trials each, as a worker meets objects. Its RSS after each
-    pass: the same work again, so a rise from pass to pass is growth, not a larger object's footprint."""
-    from bench.engine.benchmark import TrialJob, resident_mb
-    from bench.execution import Task
+def _worker_core(poses: int, out: str):
+    """A worker's own core (bench.execution.backends.WorkerCore: its allocator settings, its release
+    between objects) for centroid on the floating gripper, `poses` poses an object."""
+    from bench.engine.benchmark import TrialJob
     from bench.execution.backends import WorkerCore
 
-    specs = {s.id: s for s in resolve_set("ycb")}
     cfg = RunConfig(policy="centroid", objects="ycb", poses=poses, robot="floating")
-    core = WorkerCore(TrialJob(cfg, Path(out), save_observations=False), own_process=True)
+    return WorkerCore(TrialJob(cfg, Path(out), save_observations=False), own_process=True)
+
+
+def _run_object(core, spec, poses: int) -> None:
+    """Every pose of one object through `core`, as a worker meets it."""
+    from bench.execution import Task
+
+    task = Task(spec.id, spec, tuple(range(poses)))
+    for k in task.units:
+        outcome = core.run(task, k)
+        if outcome.kind != "ok":  # a measure of trials that did not run would measure nothing
+            raise RuntimeError(f"{spec.id} pose {k}: {outcome.detail}")
+
+
+def _repeated_trials(object_ids: list[str], poses: int, passes: int, out: str) -> list[float]:
+    """In a fresh process, through a worker's own core: `passes` times over, every object of
+    `object_ids` with the same `poses` trials each, as a worker meets objects. Its RSS after each
+    pass: the same work again, so a rise from pass to pass is growth, not a larger object's footprint."""
+    from bench.engine.benchmark import resident_mb
+
+    specs = {s.id: s for s in resolve_set("ycb")}
+    core = _worker_core(poses, out)
     rss = []
     for _ in range(passes):
         for oid in object_ids:
-            task = Task(oid, specs[oid], tuple(range(poses)))
-            for k in task.units:
-                outcome = core.run(task, k)
-                if outcome.kind != "ok":  # a measure of trials that did not run would measure nothing
-                    raise RuntimeError(f"{oid} pose {k}: {outcome.detail}")
+            _run_object(core, specs[oid], poses)
         rss.append(resident_mb())
     return rss
 
@@ -421,22 +434,18 @@ LARGEST_OBJECT = "057_racquetball"
 AROUND_LARGEST = ("003_cracker_box", "004_sugar_box", LARGEST_OBJECT, "005_tomato_soup_can", "006_mustard_bottle")
 
 
-def _rss_after_each_object(object_ids: tuple[str, ...], poses: int, out: str) -> list[float]:
-    """In a fresh process, through a worker's core: `poses` trials of each object in turn; RSS after each."""
-    from bench.engine.benchmark import TrialJob, resident_mb
-    from bench.execution import Task
-    from bench.execution.backends import WorkerCore
+def _rss_after_each_object(object_ids: tuple[str, ...], poses: int, out: str, view_cache: str) -> list[float]:
+    """In a fresh process, through a worker's own core: `poses` trials of each object in turn; RSS after each.
+    `view_cache`: GRASPBENCH_VIEW_CACHE for this process ("off": every view drawn)."""
+    from bench.engine.benchmark import resident_mb
+
+    os.environ["GRASPBENCH_VIEW_CACHE"] = view_cache  # this process's own environment
 
     specs = {s.id: s for s in resolve_set("ycb")}
-    cfg = RunConfig(policy="centroid", objects="ycb", poses=poses, robot="floating")
-    core = WorkerCore(TrialJob(cfg, Path(out), save_observations=False), own_process=True)
+    core = _worker_core(poses, out)
     rss = []
     for oid in object_ids:
-        task = Task(oid, specs[oid], tuple(range(poses)))
-        for k in task.units:
-            outcome = core.run(task, k)
-            if outcome.kind != "ok":
-                raise RuntimeError(f"{oid} pose {k}: {outcome.detail}")
+        _run_object(core, specs[oid], poses)
         rss.append(resident_mb())
     return rss
 
@@ -452,20 +461,12 @@ def largest_object_footprint(poses: int = 2) -> dict:
 
     at = AROUND_LARGEST.index(LARGEST_OBJECT)
     doc = {"objects": list(AROUND_LARGEST), "poses": poses, "largest": LARGEST_OBJECT}
-    before = os.environ.get("GRASPBENCH_VIEW_CACHE")
-    try:
-        for name, setting in (("drawn", "off"), ("fill", "on"), ("cached", "on")):
-            os.environ["GRASPBENCH_VIEW_CACHE"] = setting  # read by the spawned process
-            with TemporaryDirectory() as tmp, mp.get_context("spawn").Pool(1) as pool:
-                rss = pool.apply(_rss_after_each_object, (AROUND_LARGEST, poses, tmp))
-            if name != "fill":
-                doc[name] = {"rss_mb_after_each": [round(m, 1) for m in rss], "rise_mb": round(rss[at] - rss[at - 1], 1),
-                             "after_next_mb": round(rss[at + 1] - rss[at - 1], 1)}
-    finally:
-        if before is None:
-            os.environ.pop("GRASPBENCH_VIEW_CACHE", None)
-        else:
-            os.environ["GRASPBENCH_VIEW_CACHE"] = before
+    for name, setting in (("drawn", "off"), ("fill", "on"), ("cached", "on")):
+        with TemporaryDirectory() as tmp, mp.get_context("spawn").Pool(1) as pool:
+            rss = pool.apply(_rss_after_each_object, (AROUND_LARGEST, poses, tmp, setting))
+        if name != "fill":
+            doc[name] = {"rss_mb_after_each": [round(m, 1) for m in rss], "rise_mb": round(rss[at] - rss[at - 1], 1),
+                         "after_next_mb": round(rss[at + 1] - rss[at - 1], 1)}
     return doc
 
 
