@@ -114,6 +114,39 @@ def test_a_frame_whose_scene_fills_up_is_drawn_whole(shapes, monkeypatch):
     np.testing.assert_array_equal(again.rgb, whole.rgb)
 
 
+def test_the_render_context_leaves_out_only_the_never_drawn_hulls(shapes, monkeypatch):
+    """The context is made from a copy whose collision-only meshes (group 3) are empty; the
+    frame is the one a context holding every mesh draws, to the byte, and the model drawn is unchanged."""
+    import bench.sim.render as render
+    from bench.sim.scene import HULL_GROUP
+
+    obj = shapes["box_4x6x14"]
+    _, model = build_scene_model(obj, SceneConfig())
+    stripped = render._drawn_meshes_only(model)
+    hull_meshes = model.geom_dataid[(model.geom_type == mujoco.mjtGeom.mjGEOM_MESH) & (model.geom_group == HULL_GROUP)]
+    assert stripped is not model and hull_meshes.size > 0
+    assert (stripped.mesh_facenum[hull_meshes] == 0).all() and (model.mesh_facenum[hull_meshes] > 0).all()
+    drawn = np.setdiff1d(np.arange(model.nmesh), hull_meshes)
+    np.testing.assert_array_equal(stripped.mesh_facenum[drawn], model.mesh_facenum[drawn])
+
+    def fresh_renderers() -> None:
+        for r in render._SHARED.values():
+            r.close()
+        render._SHARED.clear()
+
+    fresh_renderers()
+    try:
+        scene, lean = _render(obj, seed=3)
+        monkeypatch.setattr(render, "_drawn_meshes_only", lambda m: m)  # every mesh uploaded
+        fresh_renderers()
+        _, whole = _render(obj, seed=3)
+    finally:
+        fresh_renderers()
+    assert lean.mask.sum() > 100
+    for a, b in ((lean.rgb, whole.rgb), (lean.depth, whole.depth), (lean.mask, whole.mask)):
+        np.testing.assert_array_equal(a, b)
+
+
 @pytest.mark.slow
 def test_every_ycb_object_settles_without_warnings():
     """The benchmark's own 78 x 5 YCB scenes (bench run's scene seeds): at most 1% never come to

@@ -8,6 +8,7 @@ Depth and ids are read in the same flat-shaded segmentation pass, so they agree 
 
 from __future__ import annotations
 
+import copy
 import os
 import zlib
 
@@ -16,8 +17,9 @@ import numpy as np
 
 from bench.errors import BenchError
 from bench.sim.gl_backend import choose_gl_backend
+from bench.sim.scene import HULL_GROUP
 
-VISUAL_GROUPS = (0, 1, 2)  # group 3 holds collision hulls, never rendered
+VISUAL_GROUPS = (0, 1, 2)  # group 3 (HULL_GROUP) holds collision hulls, never rendered
 
 
 def _gl_context_class():
@@ -65,7 +67,7 @@ class Renderer:
             self._ctx.free()
         if model.vis.global_.offwidth < self.width or model.vis.global_.offheight < self.height:
             raise BenchError("model offscreen buffer is smaller than the requested image")
-        self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        self._ctx = mujoco.MjrContext(_drawn_meshes_only(model), mujoco.mjtFontScale.mjFONTSCALE_100)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
         self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
         self._scene = mujoco.MjvScene(model, maxgeom=_scene_room(model))
@@ -139,6 +141,26 @@ class Renderer:
             self._ctx.free()
             self._ctx = None
         self._gl.free()
+
+
+def _drawn_meshes_only(model: mujoco.MjModel) -> mujoco.MjModel:
+    """`model` as the render context needs it: a copy in which the meshes that only never-drawn
+    geoms use (the collision hulls of group 3) are empty, so that the context does not upload them
+    with their convex hulls (a YCB sphere's hull has 16,931 vertices: 28 MB of GL buffers here).
+    Frames are the same to the byte: those geoms never enter the scene, whose geoms index the
+    context's meshes by id, and every other mesh is uploaded as before. `model` itself when
+    every mesh may be drawn. (A context keeps no reference to the model it was made from.)"""
+    drawn = np.zeros(model.nmesh, bool)
+    meshes = model.geom_type == mujoco.mjtGeom.mjGEOM_MESH
+    drawn[model.geom_dataid[meshes & (model.geom_group != HULL_GROUP)]] = True
+    skipped = np.flatnonzero(~drawn & (model.mesh_facenum > 0))
+    if skipped.size == 0:
+        return model
+    stripped = copy.copy(model)
+    stripped.mesh_vertnum[skipped] = 0
+    stripped.mesh_facenum[skipped] = 0
+    stripped.mesh_graphadr[skipped] = -1  # no convex hull to upload either
+    return stripped
 
 
 def _scene_room(model: mujoco.MjModel) -> int:
