@@ -351,7 +351,31 @@ def labelling_rates(limit: int, candidates: int) -> dict:
             "wall_s": round(wall, 1)}
 
 
+@contextmanager
+def views_drawn() -> Iterator[None]:
+    """Every view drawn (GRASPBENCH_VIEW_CACHE=off, for this process and the workers it starts), as
+    a first run draws them: a worker then holds a GL context and each object's meshes uploaded to
+    it, its largest footprint, and the measure does not depend on which views the cache holds."""
+    old = os.environ.get("GRASPBENCH_VIEW_CACHE")
+    os.environ["GRASPBENCH_VIEW_CACHE"] = "off"
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ["GRASPBENCH_VIEW_CACHE"]
+        else:
+            os.environ["GRASPBENCH_VIEW_CACHE"] = old
+
+
 def memory_growth(trials: int, workers: int) -> dict:
+    with views_drawn():
+        doc = _memory_growth(trials, workers)
+        doc["repeated"] = repeated_growth(passes=math.ceil(trials / (5 * len(resolve_set("ycb")))))
+    return {**doc, "views": "drawn", "same_39_objects_3_passes_rss_mb": object_churn(39, 3),
+            "footprint": largest_object_footprint()}
+
+
+def _memory_growth(trials: int, workers: int) -> dict:
     n_objects = len(resolve_set("ycb"))
     cfg = RunConfig(policy="centroid", objects="ycb", poses=math.ceil(trials / n_objects), robot="floating")
     with TemporaryDirectory() as tmp:
@@ -385,10 +409,7 @@ def memory_growth(trials: int, workers: int) -> dict:
                            "peak_second_half_vs_first_half": round(max(rss[half:]) / max(rss[:half]) - 1, 4),
                            "largest_growth_within_an_object_mb": round(within, 1)})
     return {"trials": len(rows), "workers": len(per_worker), "wall_s": round(wall, 1), "per_worker": per_worker,
-            "max_growth": max(w["growth"] for w in per_worker),
-            "same_39_objects_3_passes_rss_mb": object_churn(39, 3),
-            "repeated": repeated_growth(passes=math.ceil(trials / (5 * len(resolve_set("ycb"))))),
-            "footprint": largest_object_footprint()}
+            "max_growth": max(w["growth"] for w in per_worker), "git_commit": git_commit()}
 
 
 def _worker_core(poses: int, out: str):
@@ -557,7 +578,8 @@ def markdown(doc: dict) -> str:
     rows += [(f"| labelling, 1 worker | {lab['candidates_per_min_1_worker']:,} candidates/min = "
              f"**{100 * lab['labelling_vs_limit']:.0f}%** of its physics limit "
              f"({lab['physics_limit_candidates_per_min']:,}) | >= 70% |"),
-             (f"| memory over {mem['trials']:,} trials, {mem['workers']} workers | peak "
+             (f"| memory over {mem['trials']:,} trials, {mem['workers']} workers"
+              + (", every view drawn" if mem.get("views") == "drawn" else "") + " | peak "
              f"{max(w['peak_mb'] for w in mem['per_worker']):.0f} MB per worker, growth "
              f"**{100 * mem['max_growth']:.1f}%** | < 10% |"),
              ("| the same: second half's peak vs the first half's; largest rise within one object's poses | "
@@ -631,8 +653,9 @@ def main() -> None:
             doc["memory"] = memory_growth(args.memory_trials, workers=2)
         elif args.only == "memory-repeated":
             n_objects = len(resolve_set("ycb"))
-            doc["memory"]["repeated"] = {**repeated_growth(passes=math.ceil(args.memory_trials / (5 * n_objects))),
-                                         "git_commit": git_commit()}
+            with views_drawn():
+                doc["memory"]["repeated"] = {**repeated_growth(passes=math.ceil(args.memory_trials / (5 * n_objects))),
+                                             "git_commit": git_commit()}
         elif args.only == "memory-footprint":
             doc["memory"]["footprint"] = {**largest_object_footprint(), "git_commit": git_commit()}
         elif args.only == "clutter":
