@@ -108,21 +108,30 @@ class _Tape:
 
 
 @contextmanager
+def environment(name: str, value: str) -> Iterator[None]:
+    """The environment variable `name` set to `value` for this process and the workers it starts, then restored."""
+    old = os.environ.get(name)
+    os.environ[name] = value
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ[name]
+        else:
+            os.environ[name] = old
+
+
+@contextmanager
 def recording() -> Iterator[_Tape]:
     tape = _Tape()
     bench.sim.trial.state.mujoco = tape  # where the trial steps (TrialState._run_python, _alone_pose)
     # The compiled loop calls mj_step from C, where no tape sees it: the recording run takes the
     # Python loop (the same steps, bench.sim.trial.compiled); the timed runs take the compiled one.
-    old = os.environ.get("GRASPBENCH_COMPILED_LOOP")
-    os.environ["GRASPBENCH_COMPILED_LOOP"] = "off"
     try:
-        yield tape
+        with environment("GRASPBENCH_COMPILED_LOOP", "off"):
+            yield tape
     finally:
         bench.sim.trial.state.mujoco = mujoco
-        if old is None:
-            del os.environ["GRASPBENCH_COMPILED_LOOP"]
-        else:
-            os.environ["GRASPBENCH_COMPILED_LOOP"] = old
 
 
 def robot_free(seg: _Segment) -> bool:
@@ -186,16 +195,8 @@ def _trials(out: Path) -> int:
 def empty_cache() -> Iterator[None]:
     """An empty cache root (no settled scenes, compiled models or loaded meshes) for this
     process and its workers; the YCB decompositions ship in assets/, so CoACD never runs."""
-    old = os.environ.get("GRASPBENCH_CACHE")
-    with TemporaryDirectory() as tmp:
-        os.environ["GRASPBENCH_CACHE"] = tmp
-        try:
-            yield
-        finally:
-            if old is None:
-                del os.environ["GRASPBENCH_CACHE"]
-            else:
-                os.environ["GRASPBENCH_CACHE"] = old
+    with TemporaryDirectory() as tmp, environment("GRASPBENCH_CACHE", tmp):
+        yield
 
 
 def benchmark_rates(robot: str, limit: int, poses: int) -> dict:
@@ -356,15 +357,8 @@ def views_drawn() -> Iterator[None]:
     """Every view drawn (GRASPBENCH_VIEW_CACHE=off, for this process and the workers it starts), as
     a first run draws them: a worker then holds a GL context and each object's meshes uploaded to
     it, its largest footprint, and the measure does not depend on which views the cache holds."""
-    old = os.environ.get("GRASPBENCH_VIEW_CACHE")
-    os.environ["GRASPBENCH_VIEW_CACHE"] = "off"
-    try:
+    with environment("GRASPBENCH_VIEW_CACHE", "off"):
         yield
-    finally:
-        if old is None:
-            del os.environ["GRASPBENCH_VIEW_CACHE"]
-        else:
-            os.environ["GRASPBENCH_VIEW_CACHE"] = old
 
 
 def memory_growth(trials: int, workers: int) -> dict:
