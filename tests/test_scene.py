@@ -90,6 +90,15 @@ def test_cached_models_are_read_without_building_their_specs(shapes, monkeypatch
     assert scene_model(obj, SceneConfig()).nmeshvert == alone.nmeshvert
 
 
+def _fresh_renderers() -> None:
+    """Close the shared renderers: the next render binds its model afresh (a new scene and context)."""
+    import bench.sim.render as render
+
+    for r in render._SHARED.values():
+        r.close()
+    render._SHARED.clear()
+
+
 def test_a_frame_whose_scene_fills_up_is_drawn_whole(shapes, monkeypatch):
     """The renderer's scene is sized to the model; one too small (here room for one geom)
     is made larger and the frame drawn again, so no geom is dropped from the image."""
@@ -99,16 +108,11 @@ def test_a_frame_whose_scene_fills_up_is_drawn_whole(shapes, monkeypatch):
     scene, whole = _render(obj, seed=0)
     monkeypatch.setattr(render, "_scene_room", lambda model: 1)
 
-    def fresh_renderers() -> None:  # the next render binds the model afresh, with the scene's new size
-        for r in render._SHARED.values():
-            r.close()
-        render._SHARED.clear()
-
-    fresh_renderers()
+    _fresh_renderers()
     try:
         _, again = _render(obj, seed=0)
     finally:
-        fresh_renderers()
+        _fresh_renderers()
     assert again.mask.sum() > 100
     np.testing.assert_array_equal(again.depth, whole.depth)
     np.testing.assert_array_equal(again.rgb, whole.rgb)
@@ -129,19 +133,14 @@ def test_the_render_context_leaves_out_only_the_never_drawn_hulls(shapes, monkey
     drawn = np.setdiff1d(np.arange(model.nmesh), hull_meshes)
     np.testing.assert_array_equal(stripped.mesh_facenum[drawn], model.mesh_facenum[drawn])
 
-    def fresh_renderers() -> None:
-        for r in render._SHARED.values():
-            r.close()
-        render._SHARED.clear()
-
-    fresh_renderers()
+    _fresh_renderers()
     try:
         scene, lean = _render(obj, seed=3)
         monkeypatch.setattr(render, "_drawn_meshes_only", lambda m: m)  # every mesh uploaded
-        fresh_renderers()
+        _fresh_renderers()
         _, whole = _render(obj, seed=3)
     finally:
-        fresh_renderers()
+        _fresh_renderers()
     assert lean.mask.sum() > 100
     for a, b in ((lean.rgb, whole.rgb), (lean.depth, whole.depth), (lean.mask, whole.mask)):
         np.testing.assert_array_equal(a, b)
